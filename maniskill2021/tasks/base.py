@@ -1,0 +1,254 @@
+"""Shared machinery of the four 2021 tasks on ManiSkill3: robot, cameras, ground, lights, levels, observations.
+
+A level is a seed: `reset(seed=L)` seeds one numpy RandomState that draws, in the 2021 order, the model
+first and then every placement and physics parameter, so a level fully determines its episode.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import sapien
+import torch
+from mani_skill.envs.sapien_env import BaseEnv
+from mani_skill.sensors.camera import CameraConfig
+from mani_skill.utils import sapien_utils
+from mani_skill.utils.structs.types import DefaultMaterialsConfig, SceneConfig, SimConfig
+
+from submission.layout import AgentLayout, TASK_MASKS
+from ..objects import ObjectModel, get_model, split_model_ids
+from ..robots import agent_class
+from ..robots.agents import BODY_GROUND_IGNORE_BIT
+from .pointcloud import CameraFrame, fuse_pointcloud, rgbd_from_frames
+
+SIM_FREQ_HZ = 500
+ENV_STEP_HZ = 20
+CAMERA_WIDTH, CAMERA_HEIGHT = 400, 160
+CAMERA_FOVY = math.pi / 3
+CAMERA_NEAR, CAMERA_FAR = 0.1, 10.0
+# MS1 mounting quaternions (wxyz): yaw 0, -120, +120 degrees, all pitched 45 degrees down, looking along +x.
+CAMERA_QUATERNIONS = (
+    (0.9238795, 0.0, 0.3826834, 0.0),
+    (0.46193977, 0.33141357, 0.19134172, -0.80010315),
+    (-0.46193977, 0.33141357, -0.19134172, -0.80010315),
+)
+GROUND_COLOR = (0.5, 0.5, 0.5, 1.0)
+GROUND_VISUAL_HALF_SIZE = (50.0, 50.0, 1.0)
+OBS_MODES = ("pointcloud", "rgbd", "state")
+MS3_OBS_MODE = {"pointcloud": "pointcloud", "rgbd": "rgb+depth+segmentation", "state": "state"}
+OBJECT_SOURCES = ("procedural", "partnet")
+STATIC_DT = 1.0 / ENV_STEP_HZ
+
+
+@dataclass
+class StaticTracker:
+    """2021 `check_actor_static`: velocities at the first step, finite differences of the pose afterwards."""
+
+    max_v: float
+    max_ang_v: float
+    prev_p: np.ndarray | None = None
+    prev_q: np.ndarray | None = None
+
+    def snapshot(self, pose: sapien.Pose) -> None:
+        self.prev_p, self.prev_q = np.array(pose.p), np.array(pose.q)
+
+    def is_static(self, pose: sapien.Pose, lin_vel, ang_vel, elapsed_steps: int) -> bool:
+        if elapsed_steps <= 1 or self.prev_p is None:
+            return bool(np.linalg.norm(lin_vel) <= self.max_v and np.linalg.norm(ang_vel) <= self.max_ang_v)
+        dp = np.linalg.norm(np.asarray(pose.p) - self.prev_p)
+        return bool(dp <= self.max_v * STATIC_DT and quat_angle_over_pi(self.prev_q, pose.q) <= self.max_ang_v * STATIC_DT)
+
+
+def quat_angle_over_pi(q1, q2) -> float:
+    """The 2021 angle_distance: rotation angle between two wxyz quaternions divided by pi."""
+    d = abs(float(np.dot(np.asarray(q1, dtype=np.float64), np.asarray(q2, dtype=np.float64))))
+    return 2.0 * math.acos(min(d, 1.0)) / math.pi
+
+
+def tilt_angle(pose: sapien.Pose) -> float:
+    """Angle between the world z axis and the body's z axis."""
+    z = pose.to_transformation_matrix()[:3, 2]
+    return math.acos(float(np.clip(z[2], -1.0, 1.0)))
+
+
+class MS1BaseEnv(BaseEnv):
+    TASK: str = ""
+    N_ARMS: int = 1
+    CAMERA_MOUNT_HEIGHT = 1.5
+    ROBOT_START_HEIGHT = 0.0001
+    SOLVER_ITERATIONS = 25
+    OBJECT_FRICTION = 0.5
+    SUPPORTED_REWARD_MODES = ("dense", "normalized_dense", "sparse", "none")
+    DENSE_REWARD_SCALE = 10.0
+
+    def __init__(self, *args, split: str = "train", objects: str = "procedural", model_ids=None,
+                 obs_mode: str = "pointcloud", simplified_robot_visuals: bool = True,
+                 reward_mode: str = "dense", **kwargs):
+        if obs_mode not in OBS_MODES:
+            raise ValueError(f"obs_mode must be one of {OBS_MODES}, got {obs_mode!r}")
+        if objects not in OBJECT_SOURCES:
+            raise ValueError(f"objects must be one of {OBJECT_SOURCES}, got {objects!r}")
+        self.split, self.objects = split, objects
+        self.model_ids = list(model_ids) if model_ids is not None else split_model_ids(self.TASK, split, objects)
+        if not self.model_ids:
+            raise ValueError(f"no models for {self.TASK} split={split!r} objects={objects!r}")
+        self.obs_mode_2021 = obs_mode
+        self.mask_names = TASK_MASKS[self.TASK]
+        self.agent_layout = AgentLayout(self.N_ARMS)
+        self._model: ObjectModel | None = None
+        self._loaded_model_id: str | None = None
+        self._level_rng = np.random.RandomState(0)
+        self._level_source = np.random.RandomState()
+        self.level: int | None = None
+        super().__init__(*args, robot_uids=agent_class(self.N_ARMS, simplified_robot_visuals),
+                         obs_mode=MS3_OBS_MODE[obs_mode], reward_mode=reward_mode, sim_backend="physx_cpu", **kwargs)
+
+    # ---- configuration -------------------------------------------------------------------------
+    @property
+    def _default_sim_config(self):
+        return SimConfig(
+            sim_freq=SIM_FREQ_HZ, control_freq=ENV_STEP_HZ,
+            scene_config=SceneConfig(solver_position_iterations=self.SOLVER_ITERATIONS, solver_velocity_iterations=2,
+                                     bounce_threshold=2.0, sleep_threshold=0.005, contact_offset=0.02,
+                                     enable_pcm=False, enable_tgs=False),
+            default_materials_config=DefaultMaterialsConfig(static_friction=0.5, dynamic_friction=0.5, restitution=0.1),
+        )
+
+    @property
+    def _default_sensor_configs(self):
+        mount = self.agent.robot.links_map["mobile_base"]
+        return [
+            CameraConfig(f"robot_{i + 1}", sapien.Pose([0, 0, self.CAMERA_MOUNT_HEIGHT], q), CAMERA_WIDTH, CAMERA_HEIGHT,
+                         fov=CAMERA_FOVY, near=CAMERA_NEAR, far=CAMERA_FAR, mount=mount)
+            for i, q in enumerate(CAMERA_QUATERNIONS)
+        ]
+
+    def _third_person_pose(self) -> sapien.Pose:
+        return sapien_utils.look_at([-2.2, -1.4, 2.0], [0.0, 0.3, 0.4])
+
+    @property
+    def _default_human_render_camera_configs(self):
+        return CameraConfig("third_person", self._third_person_pose(), 640, 480, fov=1.0, near=0.05, far=20)
+
+    def _load_lighting(self, options: dict):
+        self.scene.set_ambient_light([0.3, 0.3, 0.3])
+        for p in ([2, 2, 2], [2, -2, 2], [-2, 0, 2]):
+            self.scene.add_point_light(p, [1, 1, 1])
+        self.scene.add_directional_light([1, -1, -1], [0.3, 0.3, 0.3])
+        self.scene.add_directional_light([0, 0, -1], [1, 1, 1])
+
+    # ---- scene ---------------------------------------------------------------------------------
+    def _load_agent(self, options: dict):
+        super()._load_agent(options, sapien.Pose())
+
+    def _load_scene(self, options: dict):
+        self._build_ground()
+        self._model = get_model(self.TASK, self.split, self._pending_model_id, source=self.objects)
+        self._load_task_objects(self._model)
+        self._loaded_model_id = self._model.model_id
+
+    def _build_ground(self):
+        builder = self.scene.create_actor_builder()
+        material = sapien.physx.PhysxMaterial(self.OBJECT_FRICTION, self.OBJECT_FRICTION, 0.1)
+        builder.add_plane_collision(sapien.Pose(q=[0.7071068, 0, -0.7071068, 0]), material=material)
+        builder.add_box_visual(sapien.Pose([0, 0, -GROUND_VISUAL_HALF_SIZE[2]]), GROUND_VISUAL_HALF_SIZE,
+                               material=sapien.render.RenderMaterial(base_color=GROUND_COLOR, metallic=1.0, roughness=0.7, specular=0.04))
+        builder.initial_pose = sapien.Pose()
+        self.ground = builder.build_static(name="ground")
+        for body in self.ground._bodies:
+            for shape in body.collision_shapes:
+                g = shape.get_collision_groups()
+                g[2] |= 1 << BODY_GROUND_IGNORE_BIT
+                shape.set_collision_groups(g)
+
+    def _load_task_objects(self, model: ObjectModel) -> None:
+        raise NotImplementedError
+
+    def _after_reconfigure(self, options):
+        self._robot_ids = np.array(self.agent.link_ids)
+        self._cameras = [self._sensors[f"robot_{i + 1}"].camera._render_cameras[0] for i in range(len(CAMERA_QUATERNIONS))]
+        self._after_task_reconfigure()
+
+    def _after_task_reconfigure(self) -> None:
+        pass
+
+    # ---- levels --------------------------------------------------------------------------------
+    def reset(self, seed=None, options=None):
+        options = dict(options or {})
+        if seed is None:
+            level = int(self._level_source.randint(2**31))
+        else:
+            level = int(np.asarray(seed).reshape(-1)[0])
+            self._level_source = np.random.RandomState(level)
+        self.level = level
+        rng = np.random.RandomState(level)
+        model_index = rng.randint(len(self.model_ids))
+        model_id = options.pop("model_id", None) or self.model_ids[model_index]
+        if model_id not in self.model_ids:
+            raise ValueError(f"model_id {model_id!r} is not in this env's {len(self.model_ids)} models")
+        self._pending_model_id = model_id
+        self._level_rng = rng
+        if model_id != self._loaded_model_id:
+            options["reconfigure"] = True
+        return super().reset(seed=level, options=options)
+
+    def _initialize_episode(self, env_idx, options):
+        rng = self._level_rng
+        base_xy, base_yaw = self._initialize_task(rng)
+        self.agent.set_start_pose(base_xy, base_yaw, self.ROBOT_START_HEIGHT)
+        self._after_initialize(rng)
+
+    def _initialize_task(self, rng: np.random.RandomState) -> tuple[np.ndarray, float]:
+        """Place the task objects and return the robot's base (xy, yaw), drawing from rng in the 2021 order."""
+        raise NotImplementedError
+
+    def _after_initialize(self, rng: np.random.RandomState) -> None:
+        pass
+
+    # ---- step hooks ----------------------------------------------------------------------------
+    def _before_control_step(self):
+        for tracker, pose in self._static_trackers():
+            tracker.snapshot(pose)
+
+    def _static_trackers(self):
+        return []
+
+    # ---- observations --------------------------------------------------------------------------
+    def get_obs(self, info=None, unflattened: bool = False):
+        if info is None:
+            info = self.get_info()
+        agent = self.agent.agent_vector()
+        if self.obs_mode_2021 == "state":
+            return np.concatenate([self._task_state(), agent]).astype(np.float32)
+        frames = self._capture_frames()
+        if self.obs_mode_2021 == "pointcloud":
+            return {"agent": agent, "pointcloud": fuse_pointcloud(frames, self._point_masks)}
+        return {"agent": agent, "rgbd": rgbd_from_frames(frames, self._point_masks, CAMERA_NEAR, CAMERA_FAR)}
+
+    def _capture_frames(self) -> list[CameraFrame]:
+        self.scene.update_render(update_sensors=True, update_human_render_cameras=False)
+        for cam in self._cameras:
+            cam.take_picture()
+        return [CameraFrame(cam.get_picture("Color"), cam.get_picture("PositionSegmentation"), cam.get_model_matrix())
+                for cam in self._cameras]
+
+    def _point_masks(self, xyz: np.ndarray, seg_ids: np.ndarray) -> np.ndarray:
+        """(N, k) bool masks in the task's 2021 mask order, from world points and per-pixel entity ids."""
+        raise NotImplementedError
+
+    def robot_mask(self, seg_ids: np.ndarray) -> np.ndarray:
+        return np.isin(seg_ids, self._robot_ids)
+
+    def _task_state(self) -> np.ndarray:
+        raise NotImplementedError
+
+    # ---- rewards -------------------------------------------------------------------------------
+    def compute_sparse_reward(self, obs, action, info):
+        return torch.as_tensor([float(info["success"])])
+
+    def compute_normalized_dense_reward(self, obs, action, info):
+        return self.compute_dense_reward(obs, action, info) / self.DENSE_REWARD_SCALE
+
+    def _flatten_raw_obs(self, obs):
+        return obs  # our observations are already in their final 2021 form

@@ -1,0 +1,213 @@
+"""The four 2021 tasks: observation format, masks, seeding, success bookkeeping, bad input.
+
+One pointcloud env per task is built per module (about 4 s each) and shared; each test takes a few steps.
+"""
+import gymnasium as gym
+import numpy as np
+import pytest
+import sapien
+
+import maniskill2021
+from maniskill2021.tasks import TASK_CLASSES
+from maniskill2021.tasks import geometry as geo
+from submission.layout import TASK_MASKS, action_layout, agent_layout
+
+ENV_IDS = list(maniskill2021.ENV_IDS)
+N_POINTS = 3 * 400 * 160
+
+
+@pytest.fixture(scope="module", params=ENV_IDS)
+def env(request):
+    e = maniskill2021.make(request.param, obs_mode="pointcloud", split="train")
+    yield e
+    e.close()
+
+
+def test_gym_make_builds_our_class():
+    for env_id in ENV_IDS:
+        spec = gym.spec(env_id)
+        assert spec.entry_point is maniskill2021.make
+    e = gym.make("OpenCabinetDrawer-v0", obs_mode="state")
+    try:
+        assert isinstance(e.unwrapped, TASK_CLASSES["OpenCabinetDrawer"])
+        obs, _ = e.reset(seed=0)
+        assert obs.ndim == 1 and obs[-38:].shape == (38,)
+    finally:
+        e.close()
+
+
+def test_observation_format(env):
+    env_id = env.spec.id if env.spec else None
+    base = env.unwrapped
+    obs, info = env.reset(seed=5)
+    task = base.TASK
+    assert set(obs) == {"agent", "pointcloud"}
+    assert obs["agent"].dtype == np.float32 and obs["agent"].shape == (agent_layout(task).dim,)
+    pc = obs["pointcloud"]
+    assert pc["xyz"].shape == (N_POINTS, 3) and pc["xyz"].dtype == np.float32
+    assert pc["rgb"].shape == (N_POINTS, 3) and pc["rgb"].dtype == np.float32
+    assert 0.0 <= pc["rgb"].min() and pc["rgb"].max() <= 1.0
+    assert pc["seg"].dtype == bool and pc["seg"].shape == (N_POINTS, len(TASK_MASKS[task]))
+    assert pc["seg"].any(axis=0).all(), "every mask must be non-empty at the start pose"
+    assert env.action_space.shape == (action_layout(task).dim,)
+    assert np.all(env.action_space.low == -1) and np.all(env.action_space.high == 1)
+    obs2, reward, terminated, truncated, info = env.step(np.zeros(action_layout(task).dim, dtype=np.float32))
+    assert np.isfinite(reward) and not terminated and not truncated
+    assert "success" in info["eval_info"] and info["elapsed_steps"] == 1
+
+
+def test_agent_vector_matches_simulator(env):
+    base = env.unwrapped
+    obs, _ = env.reset(seed=2)
+    lay = base.agent_layout
+    agent = obs["agent"]
+    q = base.agent.controlled_qpos()
+    assert np.allclose(agent[lay.base_xy], q[:2], atol=1e-5) and np.isclose(agent[lay.base_yaw], q[2], atol=1e-5)
+    assert np.allclose(agent[lay.qpos], q[3:], atol=1e-5)
+    # fingers start 0.02 open: the two tips of an arm are 4 cm apart
+    for side in ("right", "left")[: lay.n_arms]:
+        gap = np.linalg.norm(agent[lay.tip(side, "right")] - agent[lay.tip(side, "left")])
+        assert gap == pytest.approx(0.04, abs=2e-3)
+
+
+def test_masks_lie_on_their_geometry(env):
+    base = env.unwrapped
+    obs, _ = env.reset(seed=1)
+    pc = obs["pointcloud"]
+    robot_pts = pc["xyz"][pc["seg"][:, -1]]
+    lo, hi = geo.articulation_aabb(base.agent.px)
+    assert np.all(robot_pts >= lo - 0.01) and np.all(robot_pts <= hi + 0.01)
+    if base.TASK.startswith("OpenCabinet"):
+        handle_pts = pc["xyz"][pc["seg"][:, 0]].astype(np.float64)
+        surface = base.handle_world_points()
+        nearest = np.min(np.linalg.norm(handle_pts[:, None] - surface[None], axis=2), axis=1)
+        local = geo.transform_points(base.target_link.entity_pose.inv(), handle_pts)
+        boxes = geo.named_shape_boxes(base.target_link.entity, "handle", 0.004)
+        assert geo.points_in_boxes(local, boxes).all(), "handle points outside the handle's shapes"
+        assert np.median(nearest) < 0.02
+        assert not (pc["seg"][:, 0] & ~pc["seg"][:, 1]).any(), "handle points must belong to the target link"
+
+
+def test_same_seed_same_first_observation_and_different_seeds_differ(env):
+    a, ia = env.reset(seed=11)
+    env.step(env.action_space.sample())
+    b, ib = env.reset(seed=11)
+    assert ia["model_id"] == ib["model_id"]
+    assert np.array_equal(a["agent"], b["agent"]) and np.array_equal(a["pointcloud"]["xyz"], b["pointcloud"]["xyz"])
+    c, _ = env.reset(seed=12)
+    assert not np.array_equal(a["agent"], c["agent"])
+
+
+def test_wrong_actions_raise_value_error(env):
+    env.reset(seed=0)
+    dim = env.action_space.shape[0]
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(dim + 1))
+    bad = np.zeros(dim)
+    bad[3] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        env.step(bad)
+
+
+def _force_goal(base):
+    """Put the task's object into its goal state (simulator access: test-only)."""
+    if base.TASK.startswith("OpenCabinet"):
+        q = base._cab.get_qpos()
+        q[base.target_index] = base._upper[base.target_index]
+        base._cab.set_qpos(q)
+        base._cab.set_qvel(np.zeros_like(q))
+    elif base.TASK == "PushChair":
+        p = base._root.entity_pose
+        base._art.set_root_pose(sapien.Pose([0.02, -0.01, p.p[2]], p.q))
+    else:
+        p = base._root.entity_pose
+        base._art.set_root_pose(sapien.Pose([0.0, 0.0, p.p[2] + 0.2], p.q))
+        base._ball.set_pose(sapien.Pose([0.0, 0.0, p.p[2] + 0.2 + 0.05]))
+
+
+def test_success_needs_ten_consecutive_steps():
+    env = maniskill2021.make("OpenCabinetDrawer-v0", obs_mode="state")
+    try:
+        env.reset(seed=0)
+        base = env.unwrapped
+        _force_goal(base)
+        zero = np.zeros(13, dtype=np.float32)
+        streak = 0
+        for step in range(1, 40):
+            _, _, terminated, truncated, info = env.step(zero)
+            streak = streak + 1 if info["raw_flags"]["success"] else 0
+            assert info["eval_info"]["success"] == (streak >= 10)
+            assert terminated == info["eval_info"]["success"]
+            if terminated:
+                break
+        assert terminated and streak == 10
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("env_id", ["PushChair-v0", "MoveBucket-v0", "OpenCabinetDoor-v0"])
+def test_forced_goal_state_succeeds_after_ten_steps(env_id):
+    env = maniskill2021.make(env_id, obs_mode="state")
+    try:
+        env.reset(seed=3)
+        base = env.unwrapped
+        _force_goal(base)
+        zero = np.zeros(env.action_space.shape, dtype=np.float32)
+        streak, done = 0, False
+        for _ in range(60):
+            _, _, done, truncated, info = env.step(zero)
+            streak = streak + 1 if info["raw_flags"]["success"] else 0
+            assert info["eval_info"]["success"] == (streak >= 10)
+            if done:
+                break
+        assert done, info["raw_flags"]
+    finally:
+        env.close()
+
+
+def test_episode_truncates_at_200_steps():
+    env = maniskill2021.make("OpenCabinetDoor-v0", obs_mode="state")
+    try:
+        env.reset(seed=0)
+        for step in range(1, 201):
+            _, _, terminated, truncated, info = env.step(np.zeros(13, dtype=np.float32))
+            assert not terminated
+            assert truncated == (step == 200)
+        assert info["TimeLimit.truncated"]
+    finally:
+        env.close()
+
+
+def test_unknown_env_id_and_bad_options():
+    with pytest.raises(ValueError, match="unknown env id"):
+        maniskill2021.make("OpenCabinetWindow-v0")
+    with pytest.raises(gym.error.Error):
+        gym.make("OpenCabinetWindow-v0")
+    with pytest.raises(ValueError, match="obs_mode"):
+        maniskill2021.make("PushChair-v0", obs_mode="voxels")
+    with pytest.raises(ValueError, match="objects"):
+        maniskill2021.make("PushChair-v0", objects="shapenet")
+
+
+def test_missing_real_assets_name_the_download_command(monkeypatch, tmp_path):
+    monkeypatch.setenv("MS_ASSET_DIR", str(tmp_path))
+    with pytest.raises(FileNotFoundError, match="download_asset"):
+        maniskill2021.make("OpenCabinetDrawer-v0", objects="partnet", obs_mode="state")
+
+
+def test_other_obs_modes():
+    env = maniskill2021.make("MoveBucket-v0", obs_mode="rgbd")
+    try:
+        obs, _ = env.reset(seed=0)
+        rgbd = obs["rgbd"]
+        assert rgbd["rgb"].shape == (160, 400, 9) and rgbd["depth"].shape == (160, 400, 3)
+        assert rgbd["seg"].shape == (160, 400, 3) and rgbd["seg"].dtype == bool
+        assert 0.0 <= rgbd["depth"].min() and rgbd["depth"].max() <= 1.0
+    finally:
+        env.close()
+    env = maniskill2021.make("MoveBucket-v0", obs_mode="state")
+    try:
+        obs, _ = env.reset(seed=0)
+        assert obs.shape == (98,) and obs.dtype == np.float32
+    finally:
+        env.close()

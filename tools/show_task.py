@@ -1,0 +1,90 @@
+#!/usr/bin/env python
+"""Write a picture of a task's scene (third-person camera) and of its point cloud coloured by mask.
+
+    python tools/show_task.py OpenCabinetDoor-v0 --split test --seed 3 --out results/pictures
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import numpy as np
+
+MASK_COLORS = {"handle": (1.0, 0.1, 0.1), "target_link": (1.0, 0.75, 0.0), "robot": (0.2, 0.4, 1.0)}
+MAX_PLOTTED_POINTS = 40000
+GROUND_Z = 1e-3
+
+
+def mask_colors(rgb: np.ndarray, seg: np.ndarray, mask_names) -> np.ndarray:
+    """Dimmed true colour for unmasked points; later masks are painted first so the handle stays on top."""
+    colors = 0.35 + 0.4 * rgb
+    for i in reversed(range(seg.shape[1])):
+        colors[seg[:, i]] = MASK_COLORS.get(mask_names[i], (0.0, 1.0, 0.0))
+    return colors
+
+
+def save_pointcloud_png(obs: dict, mask_names, path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pc = obs["pointcloud"]
+    keep = pc["xyz"][:, 2] > GROUND_Z
+    xyz, rgb, seg = pc["xyz"][keep], pc["rgb"][keep], pc["seg"][keep]
+    if len(xyz) > MAX_PLOTTED_POINTS:
+        idx = np.random.RandomState(0).choice(len(xyz), MAX_PLOTTED_POINTS, replace=False)
+        xyz, rgb, seg = xyz[idx], rgb[idx], seg[idx]
+    colors = mask_colors(rgb, seg, mask_names)
+    fig = plt.figure(figsize=(12, 6))
+    for k, (elev, azim) in enumerate(((25, -150), (89, -90))):
+        ax = fig.add_subplot(1, 2, k + 1, projection="3d")
+        ax.scatter(xyz[:, 0], xyz[:, 1], xyz[:, 2], c=colors, s=0.6, depthshade=False)
+        ax.view_init(elev=elev, azim=azim)
+        lo, hi = xyz.min(0), xyz.max(0)
+        c, r = (lo + hi) / 2, (hi - lo).max() / 2
+        ax.set_xlim(c[0] - r, c[0] + r), ax.set_ylim(c[1] - r, c[1] + r), ax.set_zlim(0, 2 * r)
+        ax.set_xlabel("x"), ax.set_ylabel("y"), ax.set_zlabel("z")
+    legend = ", ".join(f"{n}={int(seg[:, i].sum())}" for i, n in enumerate(mask_names))
+    fig.suptitle(f"{title}\nground removed; masks: {legend} (of {len(pc['xyz'])} points)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def save_scene_png(frame: np.ndarray, path: Path) -> None:
+    from PIL import Image
+
+    Image.fromarray(frame).save(path)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("env_id")
+    parser.add_argument("--split", default="train", choices=["train", "test"])
+    parser.add_argument("--seed", type=int, default=3, help="the level")
+    parser.add_argument("--objects", default="procedural", choices=["procedural", "partnet"])
+    parser.add_argument("--out", type=Path, default=Path("results/pictures"))
+    args = parser.parse_args(argv)
+
+    import maniskill2021
+
+    env = maniskill2021.make(args.env_id, obs_mode="pointcloud", split=args.split, objects=args.objects, render_mode="rgb_array")
+    obs, info = env.reset(seed=args.seed)
+    args.out.mkdir(parents=True, exist_ok=True)
+    stem = f"{args.env_id}_{args.split}_seed{args.seed}"
+    frame = np.asarray(env.unwrapped.render())
+    frame = frame.reshape(frame.shape[-3:]).astype(np.uint8)
+    scene_png, cloud_png = args.out / f"{stem}_scene.png", args.out / f"{stem}_pointcloud.png"
+    save_scene_png(frame, scene_png)
+    save_pointcloud_png(obs, env.unwrapped.mask_names, cloud_png, f"{args.env_id} {args.split} level {args.seed} model {info['model_id']}")
+    env.close()
+    print(f"wrote {scene_png} and {cloud_png} (model {info['model_id']})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
