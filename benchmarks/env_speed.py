@@ -30,7 +30,7 @@ def rss_mb() -> float:
 
 
 def bare_render_ms(n_frames: int) -> list[float]:
-    """Three MS1 cameras over an otherwise empty scene: only the ground box and the lights."""
+    """Three MS1 cameras over an otherwise empty scene: only the ground box and the same 2021 lights."""
     import sapien
 
     from maniskill2021.tasks import base as B
@@ -39,8 +39,7 @@ def bare_render_ms(n_frames: int) -> list[float]:
     sapien.render.set_picture_format("Color", "r8g8b8a8unorm")
     sapien.render.set_picture_format("PositionSegmentation", "r16g16b16a16sint")
     scene = sapien.Scene()
-    scene.set_ambient_light([0.3, 0.3, 0.3])
-    scene.add_directional_light([0, 0, -1], [1, 1, 1])
+    B.add_2021_lights(scene)
     builder = scene.create_actor_builder()
     builder.add_box_visual(sapien.Pose([0, 0, -1]), B.GROUND_VISUAL_HALF_SIZE, material=sapien.render.RenderMaterial(base_color=B.GROUND_COLOR))
     builder.build_static()

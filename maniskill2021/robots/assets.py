@@ -18,7 +18,11 @@ from ..cache import cache_root
 
 ROBOT_URDFS = {1: "mobile_panda_single_arm.urdf", 2: "mobile_panda_dual_arm.urdf"}
 DEFAULT_VISUAL_FACE_FRACTION = 0.08  # measured: p95 deviation ~1 mm, render 36 ms vs 99 ms for the originals
-PATCH_VERSION = 2  # bump when the patching rules change so stale cache entries are not reused
+# The torso meshes are smooth, simple shells tessellated at ~120k triangles: far coarser decimation keeps
+# their silhouette (they are also mostly hidden under the arms).
+TORSO_MESH_DIR = "sciurus17_description"
+TORSO_FACE_FRACTION = 0.015
+PATCH_VERSION = 3  # bump when the patching rules change so stale cache entries are not reused
 
 
 def mani_skill_panda_dir() -> Path:
@@ -102,7 +106,7 @@ def patched_urdf(n_arms: int, simplified_visuals: bool = True, face_fraction: fl
                 simplified = out_dir / "meshes" / rel.replace("/", "__")
                 simplified = simplified.with_suffix(".glb")
                 if not simplified.exists():
-                    simplify_mesh_file(mesh, simplified, fraction)
+                    simplify_mesh_file(mesh, simplified, TORSO_FACE_FRACTION if rel.startswith(TORSO_MESH_DIR) else fraction)
                 mesh = simplified
         if not mesh.exists():
             raise FileNotFoundError(f"robot mesh missing: {mesh} (referenced by {src.name})")

@@ -39,6 +39,21 @@ OBS_MODES = ("pointcloud", "rgbd", "state")
 MS3_OBS_MODE = {"pointcloud": "pointcloud", "rgbd": "rgb+depth+segmentation", "state": "state"}
 OBJECT_SOURCES = ("procedural", "partnet")
 STATIC_DT = 1.0 / ENV_STEP_HZ
+SEG_ID_RANGE = 1 << 15
+
+
+AMBIENT_LIGHT = (0.3, 0.3, 0.3)
+POINT_LIGHTS = ((2, 2, 2), (2, -2, 2), (-2, 0, 2))
+DIRECTIONAL_LIGHTS = (((1, -1, -1), (0.3, 0.3, 0.3)), ((0, 0, -1), (1, 1, 1)))
+
+
+def add_2021_lights(scene) -> None:
+    """The 2021 lighting (spec 3.1); works on a ManiSkill scene and on a bare sapien.Scene."""
+    scene.set_ambient_light(list(AMBIENT_LIGHT))
+    for p in POINT_LIGHTS:
+        scene.add_point_light(list(p), [1, 1, 1])
+    for direction, color in DIRECTIONAL_LIGHTS:
+        scene.add_directional_light(list(direction), list(color))
 
 
 @dataclass
@@ -132,11 +147,7 @@ class MS1BaseEnv(BaseEnv):
         return CameraConfig("third_person", self._third_person_pose(), 640, 480, fov=1.0, near=0.05, far=20)
 
     def _load_lighting(self, options: dict):
-        self.scene.set_ambient_light([0.3, 0.3, 0.3])
-        for p in ([2, 2, 2], [2, -2, 2], [-2, 0, 2]):
-            self.scene.add_point_light(p, [1, 1, 1])
-        self.scene.add_directional_light([1, -1, -1], [0.3, 0.3, 0.3])
-        self.scene.add_directional_light([0, 0, -1], [1, 1, 1])
+        add_2021_lights(self.scene)
 
     # ---- scene ---------------------------------------------------------------------------------
     def _load_agent(self, options: dict):
@@ -167,6 +178,8 @@ class MS1BaseEnv(BaseEnv):
 
     def _after_reconfigure(self, options):
         self._robot_ids = np.array(self.agent.link_ids)
+        self._robot_lut = np.zeros(SEG_ID_RANGE, dtype=bool)  # id -> is-robot; entity ids are int16 in the texture
+        self._robot_lut[self._robot_ids] = True
         self._cameras = [self._sensors[f"robot_{i + 1}"].camera._render_cameras[0] for i in range(len(CAMERA_QUATERNIONS))]
         self._after_task_reconfigure()
 
@@ -238,7 +251,7 @@ class MS1BaseEnv(BaseEnv):
         raise NotImplementedError
 
     def robot_mask(self, seg_ids: np.ndarray) -> np.ndarray:
-        return np.isin(seg_ids, self._robot_ids)
+        return self._robot_lut[seg_ids]
 
     def _task_state(self) -> np.ndarray:
         raise NotImplementedError

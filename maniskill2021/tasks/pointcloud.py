@@ -2,6 +2,8 @@
 
 The minimal shader gives, per pixel, RGBA (uint8) and camera-space OpenGL position in millimetres plus the
 entity segmentation id (int16). Every pixel becomes a point, as in 2021: no ground removal, no downsampling.
+The conversion writes straight into preallocated output slices: with three 400x160 cameras it is on the
+per-step critical path next to rendering.
 """
 from __future__ import annotations
 
@@ -21,24 +23,39 @@ class CameraFrame:
     cam2world_gl: np.ndarray  # (4, 4)
 
 
-def frame_points(frame: CameraFrame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """World xyz (N, 3) float32, rgb (N, 3) float32 in [0, 1], entity ids (N,) for one camera."""
+def write_frame_points(frame: CameraFrame, xyz_out: np.ndarray, rgb_out: np.ndarray, seg_out: np.ndarray) -> None:
+    """Fill world xyz (n, 3) float32, rgb (n, 3) in [0, 1] and entity ids (n,) for one camera's pixels."""
     ps = frame.position_segmentation.reshape(-1, 4)
-    local = ps[:, :3].astype(np.float32) * np.float32(1.0 / MM_PER_M)
     m = np.asarray(frame.cam2world_gl, dtype=np.float32)
-    # explicit multiply-adds: a BLAS matmul here contends with lavapipe's render threads (measured 15 ms vs <1 ms)
-    xyz = local[:, 0:1] * m[:3, 0] + local[:, 1:2] * m[:3, 1] + local[:, 2:3] * m[:3, 2] + m[:3, 3]
+    rot = m[:3, :3] * np.float32(1.0 / MM_PER_M)  # fold mm -> m into the rotation
+    # explicit multiply-adds: a BLAS matmul here contends with lavapipe's render threads (measured 15 ms vs 2 ms)
+    np.multiply(ps[:, 0:1], rot[:, 0], out=xyz_out, casting="unsafe")
+    xyz_out += ps[:, 1:2] * rot[:, 1]
+    xyz_out += ps[:, 2:3] * rot[:, 2]
+    xyz_out += m[:3, 3]
     color = frame.color.reshape(-1, frame.color.shape[-1])[:, :3]
-    rgb = color.astype(np.float32) / 255.0 if color.dtype == np.uint8 else color.astype(np.float32)
-    seg = ps[:, 3].astype(np.int32)
+    if color.dtype == np.uint8:
+        np.multiply(color, np.float32(1.0 / 255.0), out=rgb_out, casting="unsafe")
+    else:
+        rgb_out[:] = color
+    seg_out[:] = ps[:, 3]
+
+
+def frame_points(frame: CameraFrame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    n = frame.position_segmentation.shape[0] * frame.position_segmentation.shape[1]
+    xyz, rgb, seg = np.empty((n, 3), np.float32), np.empty((n, 3), np.float32), np.empty(n, np.int32)
+    write_frame_points(frame, xyz, rgb, seg)
     return xyz, rgb, seg
 
 
 def fuse_pointcloud(frames: list[CameraFrame], mask_fn: MaskFn) -> dict[str, np.ndarray]:
-    parts = [frame_points(f) for f in frames]
-    xyz = np.concatenate([p[0] for p in parts])
-    rgb = np.concatenate([p[1] for p in parts])
-    seg_ids = np.concatenate([p[2] for p in parts])
+    sizes = [f.position_segmentation.shape[0] * f.position_segmentation.shape[1] for f in frames]
+    n = sum(sizes)
+    xyz, rgb, seg_ids = np.empty((n, 3), np.float32), np.empty((n, 3), np.float32), np.empty(n, np.int32)
+    start = 0
+    for frame, size in zip(frames, sizes):
+        write_frame_points(frame, xyz[start:start + size], rgb[start:start + size], seg_ids[start:start + size])
+        start += size
     return {"xyz": xyz, "rgb": rgb, "seg": mask_fn(xyz, seg_ids)}
 
 

@@ -1,0 +1,1 @@
+"""Learned policies (point sampler, IL network, Decision Transformer, ensemble): arrive with the learning issue."""
