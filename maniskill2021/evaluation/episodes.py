@@ -1,0 +1,63 @@
+"""One evaluation episode, with timing, the policy's own status, and crash capture."""
+from __future__ import annotations
+
+import time
+import traceback
+from dataclasses import asdict, dataclass, field
+from typing import Optional
+
+import numpy as np
+
+
+@dataclass
+class EpisodeResult:
+    env_id: str
+    split: str
+    level: int
+    model_id: Optional[str] = None
+    success: bool = False
+    steps: int = 0
+    seconds: float = 0.0
+    decision_ms_median: Optional[float] = None
+    eval_info: dict = field(default_factory=dict)
+    subtask: Optional[str] = None
+    failure: Optional[str] = None
+    error: Optional[str] = None
+    traceback: Optional[str] = None
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+def run_episode(env, policy, env_id: str, split: str, level: int, max_steps: Optional[int] = None,
+                frames: Optional[list] = None) -> EpisodeResult:
+    """Reset the policy, then the env at `level`, and step until done (or `max_steps`)."""
+    result = EpisodeResult(env_id, split, level)
+    start = time.perf_counter()
+    decide = []
+    try:
+        policy.reset() if hasattr(policy, "reset") else None
+        obs, info = env.reset(seed=level)
+        result.model_id = info.get("model_id")
+        done = False
+        while not done:
+            t = time.perf_counter()
+            action = policy.act(obs)
+            decide.append((time.perf_counter() - t) * 1000)
+            obs, _, terminated, truncated, info = env.step(action)
+            result.steps += 1
+            result.eval_info = {k: bool(v) for k, v in info["eval_info"].items()}
+            if frames is not None:
+                frame = np.asarray(env.unwrapped.render())
+                frames.append(frame.reshape(frame.shape[-3:]).astype(np.uint8))
+            done = terminated or truncated or (max_steps is not None and result.steps >= max_steps)
+        result.success = bool(result.eval_info.get("success", False))
+    except Exception as err:  # recorded as the 2021 error.log did; the run goes on
+        result.error = f"{type(err).__name__}: {err}"
+        result.traceback = traceback.format_exc()
+    status = getattr(policy, "status", None)
+    if isinstance(status, dict):
+        result.subtask, result.failure = status.get("subtask"), status.get("failure")
+    result.seconds = time.perf_counter() - start
+    result.decision_ms_median = float(np.median(decide)) if decide else None
+    return result

@@ -1,0 +1,101 @@
+"""The evaluator end to end on tiny runs: outputs, resume, a crashing user_solution, the 2021 command line."""
+import csv
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tools"))
+
+import evaluate_policy  # noqa: E402
+import local_eval  # noqa: E402
+
+CRASHING_SOLUTION = '''
+import numpy as np
+
+class UserPolicy:
+    def __init__(self, env_name):
+        self.obs_mode = "pointcloud"
+        self.t = 0
+    def reset(self):
+        self.t = 0
+    def act(self, obs):
+        self.t += 1
+        if self.t == 2:
+            raise RuntimeError("deliberate crash at step 2")
+        return np.zeros(22, dtype=np.float32)
+'''
+
+
+def lines(path: Path) -> list[dict]:
+    return [json.loads(l) for l in path.read_text().splitlines() if l.strip()]
+
+
+def test_tiny_run_writes_the_score_sheet_and_resumes(tmp_path):
+    out = tmp_path / "run"
+    def args(episodes):
+        return ["--policy", "random", "--tasks", "MoveBucket-v0", "--splits", "train", "--episodes", str(episodes),
+                "--max-steps", "3", "--out", str(out)]
+
+    assert local_eval.main(args(1)) == 0
+    results = json.loads((out / "results.json").read_text())
+    assert set(results["per_split"]) == {"MoveBucket-v0/train"} and results["final_score"] == 0.0
+    eps = lines(out / "episodes.jsonl")
+    assert len(eps) == 1 and eps[0]["level"] == 1000 and eps[0]["steps"] == 3 and eps[0]["model_id"]
+    assert {"level", "model_id", "success", "steps", "seconds"} <= set(eps[0])
+    assert "MoveBucket Train" in (out / "results.md").read_text()
+    with open(out / "results.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert rows[0]["env_id"] == "MoveBucket-v0" and rows[0]["episodes"] == "1"
+    # resume: the finished episode is kept, only the new level runs
+    assert local_eval.main(args(2) + ["--resume"]) == 0
+    eps = lines(out / "episodes.jsonl")
+    assert [e["level"] for e in eps] == [1000, 1001]
+    assert json.loads((out / "results.json").read_text())["episodes"]["MoveBucket-v0/train"] == 2
+
+
+def test_crashing_policy_is_recorded_and_the_run_goes_on(tmp_path):
+    sol = tmp_path / "solution"
+    sol.mkdir()
+    (sol / "user_solution.py").write_text(CRASHING_SOLUTION)
+    out = tmp_path / "run"
+    assert local_eval.main(["--solution-dir", str(sol), "--tasks", "PushChair-v0", "--splits", "test", "--episodes", "2",
+                            "--max-steps", "4", "--out", str(out)]) == 0
+    eps = lines(out / "episodes.jsonl")
+    assert len(eps) == 2 and all("deliberate crash" in e["error"] for e in eps)
+    assert all(e["steps"] == 1 and "Traceback" in e["traceback"] for e in eps)
+    assert "Error evaluating user policy" in (out / "error.log").read_text()
+
+
+def test_missing_user_solution_is_an_error_per_episode(tmp_path):
+    out = tmp_path / "run"
+    local_eval.main(["--solution-dir", str(tmp_path), "--tasks", "PushChair-v0", "--splits", "train", "--episodes", "1",
+                     "--max-steps", "2", "--out", str(out)])
+    ep = lines(out / "episodes.jsonl")[0]
+    assert "no user_solution.py" in ep["error"]
+
+
+def test_levels_and_bad_arguments():
+    assert local_eval.plan_jobs(["PushChair-v0"], ["train", "test"], 2) == [
+        ("PushChair-v0", "train", 1000), ("PushChair-v0", "train", 1001), ("PushChair-v0", "test", 2000), ("PushChair-v0", "test", 2001)]
+    with pytest.raises(SystemExit):
+        local_eval.main(["--tasks", "OpenCabinetWindow-v0"])
+    assert evaluate_policy.parse_levels("100-103", None) == [100, 101, 102]
+    assert evaluate_policy.parse_levels("100-103", "1,3,5") == [1, 3, 5]
+    with pytest.raises(ValueError):
+        evaluate_policy.parse_levels("5-5", None)
+
+
+def test_2021_command_line_writes_the_2021_csv(tmp_path, monkeypatch):
+    sol = tmp_path / "solution"
+    sol.mkdir()
+    (sol / "user_solution.py").write_text(CRASHING_SOLUTION.replace("if self.t == 2", "if False"))
+    monkeypatch.setenv("PYTHONPATH", str(sol))
+    result = tmp_path / "eval_results.csv"
+    assert evaluate_policy.main(["--env", "MoveBucket-v0", "--level-list", "7", "--result-path", str(result),
+                                 "--error-path", str(tmp_path / "error.log")]) == 0
+    with open(result) as f:
+        rows = list(csv.reader(f))
+    assert rows[0][0] == "env" and "success" in rows[0] and rows[1][0] == "MoveBucket-v0"

@@ -1,0 +1,90 @@
+#!/usr/bin/env python
+"""The 2021 evaluation command line, for one task:
+
+    PYTHONPATH=/path/to/solution python tools/evaluate_policy.py --env OpenCabinetDrawer-v0 \
+        --level-range 100-110 --result-path eval_results.csv --error-path error.log
+
+`--level-range A-B` means levels range(A, B) (default 100-110); `--level-list 1,3,5` overrides it. The CSV has
+the 2021 header `env, <eval_info keys>` and one row of means (success rate and each flag at episode end).
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import sys
+import traceback
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+def parse_levels(level_range: str, level_list: str | None) -> list[int]:
+    if level_list:
+        return [int(x) for x in level_list.split(",") if x.strip()]
+    a, b = (int(x) for x in level_range.split("-"))
+    if b <= a:
+        raise ValueError(f"--level-range {level_range!r} is empty")
+    return list(range(a, b))
+
+
+def solution_dir_from_pythonpath() -> Path:
+    for entry in os.environ.get("PYTHONPATH", "").split(os.pathsep):
+        if entry and (Path(entry) / "user_solution.py").exists():
+            return Path(entry)
+    return ROOT
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--env", required=True)
+    p.add_argument("--level-range", default="100-110")
+    p.add_argument("--level-list", default=None)
+    p.add_argument("--split", default="test", choices=["train", "test"])
+    p.add_argument("--result-path", type=Path, default=Path("./eval_results.csv"))
+    p.add_argument("--error-path", type=Path, default=Path("./error.log"))
+    args = p.parse_args(argv)
+    if "-v0" not in args.env:
+        p.error("the env name must contain -v0, e.g. OpenCabinetDrawer-v0")
+
+    import maniskill2021
+    from maniskill2021.evaluation import run_episode
+    from maniskill2021.evaluation.policies import import_user_solution
+
+    try:
+        policy = import_user_solution(solution_dir_from_pythonpath())(args.env)
+    except Exception as err:
+        args.error_path.write_text(f"Error importing user policy: {type(err).__name__}: {err}\n{traceback.format_exc()}")
+        print(f"Error importing user policy: {err}", file=sys.stderr)
+        return 1
+    env = maniskill2021.make(args.env, obs_mode=getattr(policy, "obs_mode", "pointcloud"), split=args.split)
+    totals: dict[str, int] = {}
+    levels = parse_levels(args.level_range, args.level_list)
+    errors = []
+    from tqdm import tqdm
+
+    for level in tqdm(levels, desc=args.env):
+        result = run_episode(env, policy, args.env, args.split, level)
+        if result.error:
+            errors.append(f"Error evaluating user policy on level {level}: {result.error}\n{result.traceback}")
+        for key, value in result.eval_info.items():
+            totals[key] = totals.get(key, 0) + int(value)
+    keys = list(totals)
+    means = {k: totals[k] / len(levels) for k in keys}
+    with open(args.result_path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["env"] + keys)
+        w.writerow([args.env] + [f"{means[k]:.4f}" for k in keys])
+    if errors:
+        args.error_path.write_text("\n".join(errors))
+    width = max([len(k) for k in keys] + [3])
+    print("+" + "-" * (width + 2) + "+--------+")
+    for k in keys:
+        print(f"| {k.ljust(width)} | {means[k]:.4f} |")
+    print("+" + "-" * (width + 2) + "+--------+")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
