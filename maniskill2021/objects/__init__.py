@@ -1,0 +1,78 @@
+"""Articulated objects for the four ManiSkill 2021 tasks.
+
+Two sources share one interface:
+  * "procedural" (default): generated cabinets, chairs and buckets with committed train/test splits, written on
+    first use into a cache directory in PartNet-Mobility layout (<cache>/<category>/<model_id>/mobility.urdf);
+  * "partnet": the real PartNet-Mobility models downloaded by mani_skill (train split only).
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from . import partnet, procedural
+from .procedural import SPLITS, TASK_CATEGORY, normalize_task
+
+SOURCES = ("procedural", "partnet")
+CACHE_ENV = "MS2021_OBJECT_CACHE"
+
+__all__ = ["TASK_CATEGORY", "SPLITS", "SOURCES", "ObjectModel", "default_cache_dir", "split_model_ids",
+           "get_model", "ensure_split", "held_out_variations"]
+
+
+@dataclass(frozen=True)
+class ObjectModel:
+    model_id: str
+    category: str
+    urdf_path: Path
+    scale: float  # pass to the URDF loader; 1.0 for procedural models, which are written in metres
+    info: dict
+
+
+def default_cache_dir() -> Path:
+    """$MS2021_OBJECT_CACHE, else <maniskill2021 cache root>/objects (~/.cache/maniskill2021/objects)."""
+    if os.environ.get(CACHE_ENV):
+        return Path(os.environ[CACHE_ENV])
+    from ..cache import cache_root
+
+    return cache_root() / "objects"
+
+
+def _check_source(source: str) -> str:
+    if source not in SOURCES:
+        raise ValueError(f"unknown source {source!r}; valid sources: {list(SOURCES)}")
+    return source
+
+
+def split_model_ids(task: str, split: str, source: str = "procedural") -> list[str]:
+    category = TASK_CATEGORY[normalize_task(task)]
+    if _check_source(source) == "partnet":
+        return partnet.split_model_ids(category, split)
+    return procedural.split_model_ids(task, procedural.check_split(split))
+
+
+def held_out_variations(task: str) -> list[str]:
+    """Shape variations that occur only in the procedural test split of a task."""
+    return list(procedural.load_splits()["tasks"][normalize_task(task)]["held_out_variations"])
+
+
+def get_model(task: str, split: str, model_id: str, source: str = "procedural", cache_dir=None) -> ObjectModel:
+    category = TASK_CATEGORY[normalize_task(task)]
+    model_id = str(model_id)
+    if _check_source(source) == "partnet":
+        urdf, scale, info = partnet.model_entry(category, split, model_id)
+        return ObjectModel(model_id, category, urdf, scale, info)
+    procedural.check_split(split)
+    record = procedural.find_record(task, split, model_id)
+    cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    directory = procedural.generate_model(category, record, cache)
+    procedural.write_split_info(task, split, cache)
+    info = procedural.split_info(task, split)[model_id]
+    return ObjectModel(model_id, category, directory / procedural.URDF_NAME, 1.0, info)
+
+
+def ensure_split(task: str, split: str, cache_dir=None, source: str = "procedural") -> list[ObjectModel]:
+    """Every model of a split, generating missing procedural ones into the cache."""
+    return [get_model(task, split, model_id, source, cache_dir)
+            for model_id in split_model_ids(task, split, source)]

@@ -1,0 +1,102 @@
+"""Real PartNet-Mobility models as downloaded by ManiSkill 3.
+
+Model lists are the meta json files mani-skill ships; the meshes are downloaded separately with
+`python -m mani_skill.utils.download_asset partnet_mobility_<group>`. Only a train split exists: the 2021
+challenge's test objects were never released.
+"""
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+from functools import lru_cache
+from pathlib import Path
+
+PARTNET_SPLITS = ("train",)
+# The 2021 challenge scaled every chair by this factor; the meta json of the other categories has a scale.
+CHAIR_SCALE = 0.8
+DOWNLOAD_GROUP = {"cabinet_door": "partnet_mobility_cabinet", "cabinet_drawer": "partnet_mobility_cabinet",
+                  "chair": "partnet_mobility_chair", "bucket": "partnet_mobility_bucket"}
+# Preference order: convex-decomposed collisions load fastest and collide most faithfully.
+URDF_CANDIDATES = ("mobility_cvx.urdf", "mobility_fixed.urdf", "mobility.urdf")
+DATASET_SUBDIR = Path("partnet_mobility") / "dataset"
+
+
+def download_command(category: str) -> str:
+    return f"python -m mani_skill.utils.download_asset {DOWNLOAD_GROUP[category]}"
+
+
+def mani_skill_assets_dir() -> Path:
+    # find_spec locates the package without importing it (importing mani_skill pulls in torch and more).
+    spec = importlib.util.find_spec("mani_skill")
+    if spec is None or spec.origin is None:
+        raise FileNotFoundError("mani_skill is not installed; it ships the PartNet-Mobility model lists")
+    return Path(spec.origin).parent / "assets"
+
+
+def meta_path(category: str) -> Path:
+    return mani_skill_assets_dir() / "partnet_mobility" / "meta" / f"info_{category}_train.json"
+
+
+@lru_cache(maxsize=None)
+def _meta(path: Path) -> dict:
+    return json.loads(path.read_text())
+
+
+def model_infos(category: str) -> dict:
+    path = meta_path(category)
+    if not path.exists():
+        raise FileNotFoundError(f"PartNet-Mobility model list {path} not found (is mani_skill installed?)")
+    return _meta(path)
+
+
+def check_split(split: str) -> None:
+    if split not in PARTNET_SPLITS:
+        raise ValueError(f"split {split!r} does not exist for source 'partnet': only {list(PARTNET_SPLITS)} is "
+                         "available (the ManiSkill 2021 test objects were never released); "
+                         "use source='procedural' for a held-out test split")
+
+
+def split_model_ids(category: str, split: str) -> list[str]:
+    check_split(split)
+    return list(model_infos(category))
+
+
+def dataset_dirs() -> list[Path]:
+    """Candidate dataset roots, most likely first.
+
+    mani_skill 3 stores assets in $MS_ASSET_DIR/data (default ~/.maniskill/data); a tree that was laid out
+    directly under $MS_ASSET_DIR is accepted as well.
+    """
+    root = os.environ.get("MS_ASSET_DIR")
+    if root is None:
+        return [Path.home() / ".maniskill" / "data" / DATASET_SUBDIR]
+    return [Path(root) / "data" / DATASET_SUBDIR, Path(root) / DATASET_SUBDIR]
+
+
+def find_urdf(category: str, model_id: str) -> Path:
+    searched = []
+    for dataset in dataset_dirs():
+        directory = dataset / model_id
+        searched.append(directory)
+        for name in URDF_CANDIDATES:
+            if (directory / name).exists():
+                return directory / name
+    listed = " or ".join(str(p) for p in searched)
+    raise FileNotFoundError(f"PartNet-Mobility model {model_id} ({category}) not found at {listed}; "
+                            f"download it with `{download_command(category)}` "
+                            "(set MS_ASSET_DIR to choose where mani_skill stores assets)")
+
+
+def model_entry(category: str, split: str, model_id: str) -> tuple[Path, float, dict]:
+    """(urdf path, loader scale, info entry) of one real model."""
+    check_split(split)
+    infos = model_infos(category)
+    if model_id not in infos:
+        ids = list(infos)
+        raise ValueError(f"unknown PartNet-Mobility model id {model_id!r} for {category}; "
+                         f"valid ids: {', '.join(ids)}")
+    info = dict(infos[model_id])
+    scale = CHAIR_SCALE if category == "chair" else float(info.get("scale", 1.0))
+    info.setdefault("scale", scale)  # chair entries carry none; consumers can then always read info["scale"]
+    return find_urdf(category, model_id), scale, info

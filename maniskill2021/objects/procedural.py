@@ -1,0 +1,268 @@
+"""Procedural object sets: split definitions (splits.json) and the on-disk model cache.
+
+A model is a pure function of its params, and params are a pure function of (category, split, index) through
+a seeded numpy Generator. splits.json stores the params of every model, so loading never re-samples: the
+committed file is the source of truth and regenerating it is an explicit act (`write_splits`).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import shutil
+import tempfile
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from . import bucket, cabinet, chair
+from .urdf import URDF_NAME, ModelSpec, model_files, write_files
+
+TASK_CATEGORY = {"OpenCabinetDoor": "cabinet_door", "OpenCabinetDrawer": "cabinet_drawer",
+                 "PushChair": "chair", "MoveBucket": "bucket"}
+SPLITS = ("train", "test")
+SPLIT_SIZES = {"train": 30, "test": 12}
+SPLITS_PATH = Path(__file__).with_name("splits.json")
+SPLITS_VERSION = 1
+# Bump when a generator's output changes for the same params, so stale cache entries get rebuilt.
+GENERATOR_VERSION = 1
+BASE_SEED = 2021
+# Fixed codes rather than hash(): Python salts string hashes per process.
+CATEGORY_SEED = {"cabinet_door": 1, "cabinet_drawer": 2, "chair": 3, "bucket": 4}
+SPLIT_SEED = {"train": 0, "test": 1}
+META_NAME = "meta.json"
+_TASK_VERSION_SUFFIX = re.compile(r"-v\d+$")
+
+
+@dataclass(frozen=True)
+class Generator:
+    category: str
+    prefix: str
+    train_variations: tuple
+    held_out_variations: tuple
+    held_out_handle_styles: tuple
+    sample: Callable[[np.random.Generator, str, str, int], dict]
+    build: Callable[[str, dict], tuple[ModelSpec, dict]]
+
+
+def _cabinet_generator(config: cabinet.CategoryConfig, prefix: str) -> Generator:
+    return Generator(
+        config.category, prefix, config.train_variations, config.held_out_variations, config.held_out_handle_styles,
+        lambda rng, variation, split, index: cabinet.sample_params(config.category, rng, variation, split, index),
+        lambda model_id, params: cabinet.build(config.category, model_id, params))
+
+
+GENERATORS = {
+    "cabinet_door": _cabinet_generator(cabinet.DOOR_CONFIG, "door"),
+    "cabinet_drawer": _cabinet_generator(cabinet.DRAWER_CONFIG, "drawer"),
+    "chair": Generator("chair", "chair", chair.TRAIN_VARIATIONS, chair.HELD_OUT_VARIATIONS, (),
+                       chair.sample_params, chair.build),
+    "bucket": Generator("bucket", "bucket", bucket.TRAIN_VARIATIONS, bucket.HELD_OUT_VARIATIONS, (),
+                        bucket.sample_params, bucket.build),
+}
+
+
+# ------------------------------------------------------------------------------------------ names & checks
+
+
+def normalize_task(task: str) -> str:
+    """'OpenCabinetDoor-v0' -> 'OpenCabinetDoor'; unknown names raise ValueError listing the valid ones."""
+    name = _TASK_VERSION_SUFFIX.sub("", str(task))
+    if name not in TASK_CATEGORY:
+        raise ValueError(f"unknown task {task!r}; valid tasks: {sorted(TASK_CATEGORY)} (an '-v0' suffix is allowed)")
+    return name
+
+
+def check_split(split: str) -> str:
+    if split not in SPLITS:
+        raise ValueError(f"unknown split {split!r}; valid splits: {list(SPLITS)}")
+    return split
+
+
+def category_of(task: str) -> str:
+    return TASK_CATEGORY[normalize_task(task)]
+
+
+def model_id_for(category: str, split: str, index: int) -> str:
+    return f"{GENERATORS[category].prefix}-{split}-{index:03d}"
+
+
+# ------------------------------------------------------------------------------------------ split definitions
+
+
+def variation_schedule(generator: Generator, split: str) -> tuple:
+    # Test leads with the held-out variations so a short test split still contains every one of them.
+    if split == "train":
+        return generator.train_variations
+    return generator.held_out_variations + generator.train_variations
+
+
+def sample_record(category: str, split: str, index: int) -> dict:
+    generator = GENERATORS[category]
+    schedule = variation_schedule(generator, split)
+    variation = schedule[index % len(schedule)]
+    rng = np.random.default_rng([BASE_SEED, CATEGORY_SEED[category], SPLIT_SEED[split], index])
+    params = generator.sample(rng, variation, split, index)
+    return {"model_id": model_id_for(category, split, index), "variation": variation, "params": params}
+
+
+def build_splits(sizes: dict | None = None) -> dict:
+    sizes = sizes or SPLIT_SIZES
+    tasks = {}
+    for task, category in TASK_CATEGORY.items():
+        generator = GENERATORS[category]
+        entry = {"category": category, "held_out_variations": list(generator.held_out_variations),
+                 "held_out_handle_styles": list(generator.held_out_handle_styles)}
+        for split in SPLITS:
+            entry[split] = [sample_record(category, split, i) for i in range(sizes[split])]
+        tasks[task] = entry
+    return {"version": SPLITS_VERSION, "tasks": tasks}
+
+
+def write_splits(path: Path = SPLITS_PATH) -> Path:
+    _atomic_write_text(Path(path), json.dumps(build_splits(), indent=1, sort_keys=True) + "\n")
+    load_splits.cache_clear()
+    return Path(path)
+
+
+@lru_cache(maxsize=None)
+def load_splits(path: Path = SPLITS_PATH) -> dict:
+    if not Path(path).exists():
+        raise FileNotFoundError(f"{path} is missing; regenerate it with `python tools/make_objects.py --write-splits`")
+    data = json.loads(Path(path).read_text())
+    if data.get("version") != SPLITS_VERSION:
+        raise ValueError(f"{path} has version {data.get('version')}, expected {SPLITS_VERSION}")
+    return data
+
+
+def split_records(task: str, split: str) -> list[dict]:
+    return load_splits()["tasks"][normalize_task(task)][check_split(split)]
+
+
+def split_model_ids(task: str, split: str) -> list[str]:
+    return [record["model_id"] for record in split_records(task, split)]
+
+
+def find_record(task: str, split: str, model_id: str) -> dict:
+    records = split_records(task, split)
+    for record in records:
+        if record["model_id"] == model_id:
+            return record
+    ids = [r["model_id"] for r in records]
+    raise ValueError(f"unknown model id {model_id!r} for {normalize_task(task)}/{split}; "
+                     f"valid ids: {ids[0]} .. {ids[-1]} ({len(ids)} models)")
+
+
+# ------------------------------------------------------------------------------------------ building & info
+
+
+def params_digest(params: dict) -> str:
+    return hashlib.sha256(json.dumps(params, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def build_record(category: str, record: dict) -> tuple[ModelSpec, dict]:
+    """ModelSpec and full info entry of one split record."""
+    spec, extra = GENERATORS[category].build(record["model_id"], record["params"])
+    info = {"scale": 1.0, **extra, "params": record["params"], "variation": record["variation"]}
+    return spec, info
+
+
+def record_files(category: str, record: dict) -> dict[str, str]:
+    spec, _ = build_record(category, record)
+    return model_files(spec)
+
+
+@lru_cache(maxsize=None)
+def _split_info_text(task: str, split: str) -> str:
+    category = category_of(task)
+    infos = {r["model_id"]: build_record(category, r)[1] for r in split_records(task, split)}
+    return json.dumps(infos, indent=1, sort_keys=True) + "\n"
+
+
+def split_info(task: str, split: str) -> dict:
+    return json.loads(_split_info_text(normalize_task(task), check_split(split)))
+
+
+# ------------------------------------------------------------------------------------------ cache
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.chmod(tmp, 0o644)
+    os.replace(tmp, path)
+
+
+def _meta(category: str, record: dict) -> dict:
+    return {"model_id": record["model_id"], "category": category, "generator_version": GENERATOR_VERSION,
+            "params_digest": params_digest(record["params"]), "variation": record["variation"]}
+
+
+def _is_current(model_dir: Path, meta: dict) -> bool:
+    try:
+        return json.loads((model_dir / META_NAME).read_text()) == meta and (model_dir / URDF_NAME).exists()
+    except (OSError, ValueError):
+        return False
+
+
+def _remove_tree(path: Path) -> None:
+    shutil.rmtree(path, ignore_errors=True)
+
+
+def _install(tmp: Path, final: Path) -> None:
+    """Move a finished model directory into place; losing a race to an identical writer is fine."""
+    if final.exists():
+        # Move the stale copy aside first: rename is atomic, rmtree is not.
+        trash = Path(tempfile.mkdtemp(prefix=f".{final.name}.old.", dir=final.parent))
+        try:
+            os.rename(final, trash / final.name)
+        except OSError:
+            pass
+        _remove_tree(trash)
+    try:
+        os.rename(tmp, final)
+    except OSError:
+        if not final.exists():
+            raise
+
+
+def generate_model(category: str, record: dict, cache_dir: Path, force: bool = False) -> Path:
+    """Write one model into <cache_dir>/<category>/<model_id>/ unless an up-to-date copy is there."""
+    category_dir = Path(cache_dir) / category
+    final = category_dir / record["model_id"]
+    meta = _meta(category, record)
+    if not force and _is_current(final, meta):
+        return final
+    category_dir.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{record['model_id']}.tmp.", dir=category_dir))
+    try:
+        write_files(record_files(category, record), tmp)
+        (tmp / META_NAME).write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
+        os.chmod(tmp, 0o755)  # mkdtemp makes it private; the cache is meant to be shared
+        _install(tmp, final)
+    finally:
+        _remove_tree(tmp)
+    return final
+
+
+def info_path(cache_dir: Path, category: str, split: str) -> Path:
+    return Path(cache_dir) / category / f"info_{category}_{split}.json"
+
+
+def write_split_info(task: str, split: str, cache_dir: Path) -> Path:
+    """The per-category info file lists every model of the split (it depends on params only)."""
+    path = info_path(cache_dir, category_of(task), split)
+    text = _split_info_text(normalize_task(task), split)
+    if not path.exists() or path.read_text() != text:
+        _atomic_write_text(path, text)
+    return path
+
+
+def model_dir(cache_dir: Path, category: str, model_id: str) -> Path:
+    return Path(cache_dir) / category / model_id

@@ -1,0 +1,133 @@
+"""Articulated model description and its PartNet-Mobility style serialisation (URDF + one OBJ per piece)."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .mesh_utils import OBJ_DECIMALS, Piece, bounds, convex_hull, obj_text
+
+URDF_NAME = "mobility.urdf"
+MESH_DIR = "textured_objs"
+JOINT_TYPES = ("revolute", "prismatic", "continuous", "fixed")
+URDF_DECIMALS = 6
+
+
+@dataclass
+class LinkSpec:
+    name: str
+    origin: tuple[float, float, float]  # link frame position in the model frame at qpos = 0 (never rotated)
+    pieces: list[Piece] = field(default_factory=list)
+
+
+@dataclass
+class JointSpec:
+    name: str
+    type: str
+    parent: str
+    child: str
+    axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    lower: float = 0.0
+    upper: float = 0.0
+
+
+@dataclass
+class ModelSpec:
+    name: str
+    colors: dict[str, tuple[float, float, float, float]]
+    links: list[LinkSpec]
+    joints: list[JointSpec]
+
+    def link(self, name: str) -> LinkSpec:
+        return next(link for link in self.links if link.name == name)
+
+    def all_pieces(self) -> list[Piece]:
+        return [piece for link in self.links for piece in link.pieces]
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        return bounds(self.all_pieces())
+
+
+def _vec(values) -> str:
+    # repr of a rounded float is the shortest exact text, so the URDF is stable and loses nothing at 1 um.
+    return " ".join(repr(round(float(v), URDF_DECIMALS) + 0.0) for v in values)
+
+
+def _mesh_file(link: str, piece: str) -> str:
+    return f"{MESH_DIR}/{link}-{piece}.obj"
+
+
+def _validate(spec: ModelSpec) -> None:
+    link_names = [link.name for link in spec.links]
+    if len(set(link_names)) != len(link_names):
+        raise ValueError(f"{spec.name}: duplicate link names {link_names}")
+    for link in spec.links:
+        names = [p.name for p in link.pieces]
+        if len(set(names)) != len(names):
+            raise ValueError(f"{spec.name}: duplicate piece names in link {link.name}: {names}")
+        if not link.pieces:
+            raise ValueError(f"{spec.name}: link {link.name} has no pieces (SAPIEN would give it no mass)")
+    for joint in spec.joints:
+        if joint.type not in JOINT_TYPES:
+            raise ValueError(f"{spec.name}: joint {joint.name} has unknown type {joint.type}")
+
+
+def _link_xml(link: LinkSpec, colors) -> list[str]:
+    lines = [f'  <link name="{link.name}">']
+    for piece in link.pieces:
+        mesh = f'<geometry><mesh filename="{_mesh_file(link.name, piece.name)}"/></geometry>'
+        rgba = _vec(colors[piece.color])
+        lines.append(f'    <visual name="{piece.name}"><origin xyz="0 0 0" rpy="0 0 0"/>{mesh}'
+                     f'<material name="{piece.color}"><color rgba="{rgba}"/></material></visual>')
+        lines.append(f'    <collision name="{piece.name}"><origin xyz="0 0 0" rpy="0 0 0"/>{mesh}</collision>')
+    lines.append("  </link>")
+    return lines
+
+
+def _joint_xml(joint: JointSpec, origins: dict) -> list[str]:
+    offset = np.asarray(origins[joint.child]) - np.asarray(origins[joint.parent])
+    lines = [f'  <joint name="{joint.name}" type="{joint.type}">',
+             f'    <origin xyz="{_vec(offset)}" rpy="0 0 0"/>',
+             f'    <parent link="{joint.parent}"/>',
+             f'    <child link="{joint.child}"/>']
+    if joint.type != "fixed":
+        lines.append(f'    <axis xyz="{_vec(joint.axis)}"/>')
+    if joint.type in ("revolute", "prismatic"):
+        # SAPIEN ignores effort/velocity; other URDF parsers require the attributes.
+        limits = f'lower="{_vec([joint.lower])}" upper="{_vec([joint.upper])}"'
+        lines.append(f'    <limit {limits} effort="0" velocity="0"/>')
+    lines.append("  </joint>")
+    return lines
+
+
+def urdf_text(spec: ModelSpec) -> str:
+    origins = {link.name: link.origin for link in spec.links}
+    lines = ['<?xml version="1.0"?>', f'<robot name="{spec.name}">']
+    for link in spec.links:
+        lines += _link_xml(link, spec.colors)
+    for joint in spec.joints:
+        lines += _joint_xml(joint, origins)
+    lines.append("</robot>")
+    return "\n".join(lines) + "\n"
+
+
+def model_files(spec: ModelSpec) -> dict[str, str]:
+    """Relative path -> file text for the whole model; pure, so regeneration is byte-identical."""
+    _validate(spec)
+    files = {URDF_NAME: urdf_text(spec)}
+    for link in spec.links:
+        origin = np.asarray(link.origin, dtype=float)
+        for piece in link.pieces:
+            # Hull again after rounding to the file precision: rounding a fine cylinder can dent it by a
+            # micrometre, and the collision files must be exactly convex.
+            local = np.round(piece.vertices - origin, OBJ_DECIMALS)
+            files[_mesh_file(link.name, piece.name)] = obj_text(*convex_hull(local))
+    return files
+
+
+def write_files(files: dict[str, str], directory: Path) -> None:
+    for relative, text in sorted(files.items()):
+        path = directory / relative
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)

@@ -1,0 +1,315 @@
+"""Fast tests of the procedural object sets, the cache and the PartNet-Mobility loader."""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import threading
+import xml.etree.ElementTree as ElementTree
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+os.environ.setdefault("XDG_RUNTIME_DIR", tempfile.mkdtemp(prefix="xdg-"))
+
+import sapien  # noqa: E402
+
+from maniskill2021.objects import (  # noqa: E402
+    SPLITS, TASK_CATEGORY, ObjectModel, default_cache_dir, ensure_split, get_model, held_out_variations,
+    split_model_ids)
+from maniskill2021.objects import procedural  # noqa: E402
+
+MIN_SIZES = {"train": 25, "test": 10}
+DOOR_MIN_UPPER = 1.3
+HANDLE_TRAVEL = 0.05  # a fully opened door/drawer moves its handle at least this far toward the robot
+FLOOR_TOLERANCE = 0.005
+BALL_RADIUS = 0.05
+
+
+# ------------------------------------------------------------------------------------------ helpers
+
+
+def load_articulation(model: ObjectModel, fix_root: bool = True):
+    scene = sapien.Scene()
+    loader = scene.create_urdf_loader()
+    loader.fix_root_link = fix_root
+    loader.scale = model.scale
+    articulation = loader.load(str(model.urdf_path))
+    # Link poses are only computed on the first qpos/root-pose update; before that they all read identity.
+    articulation.set_qpos(np.zeros(articulation.dof))
+    return scene, articulation
+
+
+def render_shape_names(link) -> list[str]:
+    body = link.entity.find_component_by_type(sapien.render.RenderBodyComponent)
+    return [] if body is None else [shape.name for shape in body.render_shapes]
+
+
+def world_point(link, local: np.ndarray) -> np.ndarray:
+    return (link.entity_pose.to_transformation_matrix() @ np.append(local, 1.0))[:3]
+
+
+def local_point(link, world: np.ndarray) -> np.ndarray:
+    return (np.linalg.inv(link.entity_pose.to_transformation_matrix()) @ np.append(world, 1.0))[:3]
+
+
+def lowest_collision_z(articulation) -> float:
+    lowest = np.inf
+    for link in articulation.get_links():
+        link_pose = link.entity_pose.to_transformation_matrix()
+        for shape in link.collision_shapes:
+            vertices = shape.get_vertices() * shape.scale
+            pose = link_pose @ shape.local_pose.to_transformation_matrix()
+            lowest = min(lowest, float((vertices @ pose[:3, :3].T + pose[:3, 3])[:, 2].min()))
+    return lowest
+
+
+def first_with_variation(task: str, split: str, variation: str) -> str:
+    return next(r["model_id"] for r in procedural.split_records(task, split) if r["variation"] == variation)
+
+
+def handle_styles(record: dict) -> set[str]:
+    sections = record["params"].get("sections", [])
+    return {front["handle"]["style"] for section in sections for front in section["fronts"]}
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("objects")
+
+
+# ------------------------------------------------------------------------------------------ splits
+
+
+@pytest.mark.parametrize("task", sorted(TASK_CATEGORY))
+def test_split_sizes_disjoint_and_held_out(task):
+    train, test = (procedural.split_records(task, s) for s in SPLITS)
+    assert len(train) >= MIN_SIZES["train"] and len(test) >= MIN_SIZES["test"]
+    assert not {r["model_id"] for r in train} & {r["model_id"] for r in test}
+    train_params = {json.dumps(r["params"], sort_keys=True) for r in train}
+    assert not train_params & {json.dumps(r["params"], sort_keys=True) for r in test}
+    held_out = held_out_variations(task)
+    assert held_out
+    train_variations = {r["variation"] for r in train}
+    test_variations = {r["variation"] for r in test}
+    for variation in held_out:
+        assert variation in test_variations and variation not in train_variations
+    held_out_styles = procedural.load_splits()["tasks"][task]["held_out_handle_styles"]
+    for style in held_out_styles:
+        assert any(style in handle_styles(r) for r in test)
+        assert not any(style in handle_styles(r) for r in train)
+
+
+def test_committed_splits_match_generator():
+    """splits.json is what the seeded samplers produce, so it can always be regenerated identically."""
+    assert procedural.build_splits() == procedural.load_splits()
+
+
+def test_task_names_and_ids():
+    assert split_model_ids("OpenCabinetDoor-v0", "train") == split_model_ids("OpenCabinetDoor", "train")
+    assert split_model_ids("PushChair", "test")[0] == "chair-test-000"
+
+
+def test_door_handle_heights_range_widely():
+    heights = [link["handle_center"][2] for split in SPLITS
+               for info in procedural.split_info("OpenCabinetDoor", split).values() for link in info["target_links"]]
+    assert min(heights) < 0.25 and max(heights) > 1.0
+
+
+# ------------------------------------------------------------------------------------------ determinism & cache
+
+
+@pytest.mark.parametrize("task", sorted(TASK_CATEGORY))
+def test_generation_is_byte_identical(task, tmp_path):
+    record = procedural.split_records(task, "test")[0]
+    category = TASK_CATEGORY[task]
+    dirs = [procedural.generate_model(category, record, tmp_path / name) for name in ("a", "b")]
+    files = [sorted(p.relative_to(d) for p in d.rglob("*") if p.is_file()) for d in dirs]
+    assert files[0] == files[1] and len(files[0]) > 2
+    for relative in files[0]:
+        assert (dirs[0] / relative).read_bytes() == (dirs[1] / relative).read_bytes()
+
+
+def test_get_model_reuses_cache_and_writes_info(cache):
+    model = get_model("MoveBucket", "train", "bucket-train-001", cache_dir=cache)
+    assert model.urdf_path == cache / "bucket" / "bucket-train-001" / "mobility.urdf"
+    assert model.scale == 1.0 and model.category == "bucket" and model.info["variation"]
+    stamp = model.urdf_path.stat().st_mtime_ns
+    assert get_model("MoveBucket", "train", "bucket-train-001", cache_dir=cache).urdf_path.stat().st_mtime_ns == stamp
+    info = json.loads((cache / "bucket" / "info_bucket_train.json").read_text())
+    assert set(info) == set(split_model_ids("MoveBucket", "train"))
+    assert info["bucket-train-001"] == model.info
+
+
+def test_concurrent_generation_is_safe(tmp_path):
+    errors = []
+
+    def worker():
+        try:
+            get_model("PushChair", "test", "chair-test-002", cache_dir=tmp_path)
+        except Exception as exc:  # pragma: no cover - reported below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=worker) for _ in range(4)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert not errors
+    leftovers = [p.name for p in (tmp_path / "chair").iterdir() if p.name.startswith(".")]
+    assert not leftovers
+    assert (tmp_path / "chair" / "chair-test-002" / "mobility.urdf").exists()
+
+
+def test_default_cache_dir_env(monkeypatch, tmp_path):
+    monkeypatch.setenv("MS2021_OBJECT_CACHE", str(tmp_path))
+    assert default_cache_dir() == tmp_path
+
+
+def test_ensure_split(tmp_path):
+    models = ensure_split("MoveBucket", "test", cache_dir=tmp_path)
+    assert [m.model_id for m in models] == split_model_ids("MoveBucket", "test")
+    assert all(m.urdf_path.exists() for m in models)
+
+
+# ------------------------------------------------------------------------------------------ model conventions
+
+
+@pytest.mark.parametrize("task", sorted(TASK_CATEGORY))
+def test_urdf_layout_and_convex_collisions(task, cache):
+    model = get_model(task, "train", split_model_ids(task, "train")[0], cache_dir=cache)
+    robot = ElementTree.fromstring(model.urdf_path.read_text())
+    for element in robot.iter():
+        if element.tag in ("visual", "collision"):
+            assert element.get("name")
+    for mesh in robot.iter("mesh"):
+        relative = mesh.get("filename")
+        assert relative.startswith("textured_objs/") and not os.path.isabs(relative)
+    for collision in robot.iter("collision"):
+        mesh = trimesh.load(model.urdf_path.parent / collision.find("geometry/mesh").get("filename"), force="mesh")
+        mesh.merge_vertices(merge_norm=True)  # per-face normals split the vertices; convexity needs them shared
+        assert mesh.is_convex, collision.get("name")
+    names = [v.get("name") for v in robot.iter("visual")]
+    assert any(n.startswith("handle") for n in names) == (task != "PushChair")
+
+
+def test_door_conventions(cache):
+    model_id = first_with_variation("OpenCabinetDoor", "test", "double_door")
+    model = get_model("OpenCabinetDoor", "test", model_id, cache_dir=cache)
+    scene, articulation = load_articulation(model)
+    joints = {j.name: j for j in articulation.get_active_joints()}
+    assert {t["hinge_side"] for t in model.info["target_links"]} == {"left", "right"}
+    lows = [lo for lo, _ in articulation.get_qlimits()]
+    assert np.allclose(lows, 0.0)
+    for target in model.info["target_links"]:
+        joint = joints[target["joint"]]
+        assert joint.type.startswith("revolute") and joint.get_child_link().name == target["link"]
+        upper = joint.get_limits()[0][1]
+        assert upper > DOOR_MIN_UPPER
+        link = joint.get_child_link()
+        names = render_shape_names(link)
+        assert target["handle_visuals"] and set(target["handle_visuals"]) <= set(names)
+        assert [n for n in names if "handle" in n] == [n for n in names if n.startswith("handle")]
+        handle_local = local_point(link, np.array(target["handle_center"]))
+        qpos = np.zeros(articulation.dof)
+        qpos[list(joints).index(target["joint"])] = upper
+        articulation.set_qpos(qpos)
+        opened = world_point(link, handle_local)
+        articulation.set_qpos(np.zeros(articulation.dof))
+        assert opened[0] < target["handle_center"][0] - HANDLE_TRAVEL, target
+
+
+def test_drawer_conventions(cache):
+    model_id = first_with_variation("OpenCabinetDrawer", "train", "stack_3")
+    model = get_model("OpenCabinetDrawer", "train", model_id, cache_dir=cache)
+    scene, articulation = load_articulation(model)
+    joints = articulation.get_active_joints()
+    assert [j.type for j in joints] == ["prismatic"] * 3 == [t["type"] for t in model.info["target_links"]]
+    for k, joint in enumerate(joints):
+        link = joint.get_child_link()
+        assert any(n.startswith("handle") for n in render_shape_names(link))
+        closed = link.entity_pose.p.copy()
+        qpos = np.zeros(articulation.dof)
+        qpos[k] = joint.get_limits()[0][1]
+        articulation.set_qpos(qpos)
+        moved = link.entity_pose.p - closed
+        articulation.set_qpos(np.zeros(articulation.dof))
+        assert moved[0] < -HANDLE_TRAVEL and np.allclose(moved[1:], 0.0, atol=1e-6)
+
+
+@pytest.mark.parametrize("split", SPLITS)
+def test_chair_conventions(cache, split):
+    model = get_model("PushChair", split, split_model_ids("PushChair", split)[0], cache_dir=cache)
+    scene, articulation = load_articulation(model, fix_root=False)
+    joints = articulation.get_active_joints()
+    spokes = model.info["num_spokes"]
+    assert len(joints) == 2 * spokes + 2 == len(model.info["initial_qpos"])
+    by_name = {j.name: j for j in joints}
+    assert by_name["seat_swivel"].get_parent_link().name == "helper"
+    assert by_name["seat_height"].type == "prismatic"
+    wheels = [link for link in articulation.get_links() if link.name.startswith(("wheel_", "caster_"))]
+    assert len(wheels) == 2 * spokes and all(any("wheel" in n for n in render_shape_names(w)) for w in wheels)
+    assert any("leg" in n for n in render_shape_names(articulation.find_link_by_name("base")))
+    assert model.info["seat_forward"] == [1.0, 0.0, 0.0]
+    articulation.set_root_pose(sapien.Pose(model.info["position"], model.info["rotation"]))
+    assert abs(lowest_collision_z(articulation)) < FLOOR_TOLERANCE
+
+
+def test_bucket_conventions(cache):
+    model_id = first_with_variation("MoveBucket", "test", "strong_taper")
+    model = get_model("MoveBucket", "test", model_id, cache_dir=cache)
+    scene, articulation = load_articulation(model)
+    (joint,) = articulation.get_active_joints()
+    assert joint.name == "handle_joint" and joint.get_child_link().name == "handle"
+    low, high = joint.get_limits()[0]
+    assert low < -1.3 and high > 1.3
+    assert any(n.startswith("handle") for n in render_shape_names(joint.get_child_link()))
+    assert all(n.startswith("bucket") for n in render_shape_names(articulation.find_link_by_name("base")))
+    for info in procedural.split_info("MoveBucket", "test").values():
+        inner_at_ball = (info["bottom_radius"] - info["wall_thickness"]
+                         + (info["radius"] - info["bottom_radius"]) * 2 * BALL_RADIUS / info["height"])
+        assert inner_at_ball > 1.2 * BALL_RADIUS
+
+
+# ------------------------------------------------------------------------------------------ bad input & partnet
+
+
+@pytest.mark.parametrize("call, fragment", [
+    (lambda: split_model_ids("OpenFridge", "train"), "valid tasks"),
+    (lambda: split_model_ids("PushChair", "val"), "valid splits"),
+    (lambda: split_model_ids("PushChair", "train", source="shapenet"), "valid sources"),
+    (lambda: get_model("PushChair", "train", "chair-train-999"), "valid ids"),
+    (lambda: get_model("PushChair", "train", "3001", source="partnet-x"), "valid sources"),
+    (lambda: split_model_ids("PushChair", "test", source="partnet"), "never released"),
+    (lambda: get_model("MoveBucket", "train", "nope", source="partnet"), "valid ids"),
+])
+def test_bad_input_raises_value_error(call, fragment):
+    with pytest.raises(ValueError, match=fragment):
+        call()
+
+
+def test_partnet_lists_and_missing_assets(monkeypatch, tmp_path):
+    monkeypatch.setenv("MS_ASSET_DIR", str(tmp_path))
+    ids = split_model_ids("OpenCabinetDrawer", "train", source="partnet")
+    assert "1000" in ids
+    with pytest.raises(FileNotFoundError, match="download_asset partnet_mobility_cabinet") as excinfo:
+        get_model("OpenCabinetDrawer", "train", ids[0], source="partnet")
+    assert str(tmp_path) in str(excinfo.value)
+    chair_id = split_model_ids("PushChair", "train", source="partnet")[0]
+    with pytest.raises(FileNotFoundError, match="partnet_mobility_chair"):
+        get_model("PushChair", "train", chair_id, source="partnet")
+
+
+def test_partnet_model_found(monkeypatch, tmp_path):
+    monkeypatch.setenv("MS_ASSET_DIR", str(tmp_path))
+    chair_id = split_model_ids("PushChair", "train", source="partnet")[0]
+    directory = tmp_path / "data" / "partnet_mobility" / "dataset" / chair_id
+    directory.mkdir(parents=True)
+    (directory / "mobility.urdf").write_text("<robot/>")
+    model = get_model("PushChair", "train", chair_id, source="partnet")
+    assert model.urdf_path == directory / "mobility.urdf" and model.scale == 0.8
+    assert model.info["initial_qpos"] and model.category == "chair"
+    (directory / "mobility_cvx.urdf").write_text("<robot/>")
+    assert get_model("PushChair", "train", chair_id, source="partnet").urdf_path.name == "mobility_cvx.urdf"

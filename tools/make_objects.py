@@ -1,0 +1,68 @@
+#!/usr/bin/env python
+"""Generate the procedural object models of the ManiSkill 2021 tasks into the object cache.
+
+    python tools/make_objects.py                         # every task and split
+    python tools/make_objects.py --task PushChair --split test --cache-dir /tmp/objects --force
+    python tools/make_objects.py --write-splits          # re-sample maniskill2021/objects/splits.json
+
+Models already in the cache with the same params and generator version are kept unless --force is given.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from tqdm import tqdm
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from maniskill2021.objects import SPLITS, TASK_CATEGORY, default_cache_dir  # noqa: E402
+from maniskill2021.objects import procedural  # noqa: E402
+
+ALL = "all"
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--task", default=ALL, help=f"one of {sorted(TASK_CATEGORY)} (a -v0 suffix is fine) or all")
+    parser.add_argument("--split", default=ALL, choices=[*SPLITS, ALL])
+    parser.add_argument("--cache-dir", type=Path, default=None, help="default: $MS2021_OBJECT_CACHE or "
+                                                                     "~/.cache/maniskill2021/objects")
+    parser.add_argument("--force", action="store_true", help="rewrite models even if the cached copy is current")
+    parser.add_argument("--write-splits", action="store_true",
+                        help=f"re-sample every split's params into {procedural.SPLITS_PATH} before generating")
+    return parser.parse_args(argv)
+
+
+def directory_size(path: Path) -> int:
+    return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    tasks = sorted(TASK_CATEGORY) if args.task == ALL else [procedural.normalize_task(args.task)]
+    splits = list(SPLITS) if args.split == ALL else [args.split]
+    cache = (args.cache_dir or default_cache_dir()).expanduser().resolve()
+    if args.write_splits:
+        print(f"wrote {procedural.write_splits()}")
+    jobs = [(task, split, record) for task in tasks for split in splits
+            for record in procedural.split_records(task, split)]
+    start = time.perf_counter()
+    for task, split, record in tqdm(jobs, desc="objects", unit="model"):
+        procedural.generate_model(TASK_CATEGORY[task], record, cache, force=args.force)
+    for task in tasks:
+        for split in splits:
+            procedural.write_split_info(task, split, cache)
+    elapsed = time.perf_counter() - start
+    for task in tasks:
+        category_dir = cache / TASK_CATEGORY[task]
+        print(f"{task:18s} -> {category_dir}")
+    size_mib = directory_size(cache) / 2**20
+    print(f"{len(jobs)} models in {elapsed:.1f} s; cache {cache} holds {size_mib:.1f} MiB")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
