@@ -37,7 +37,7 @@ class OpenCabinetEnv(MS1BaseEnv):
     def _third_person_pose(self):
         from mani_skill.utils import sapien_utils
 
-        return sapien_utils.look_at([-2.6, -1.0, 2.0], [0.0, 0.3, 0.4])
+        return sapien_utils.look_at([-2.5, -0.9, 1.6], [-0.7, 0.35, 0.45])
 
     def _load_task_objects(self, model: ObjectModel) -> None:
         loader = self.scene.create_urdf_loader()
