@@ -1,0 +1,92 @@
+"""The UserPolicy contract: 2021 names, obs_mode, config dispatch, clear construction errors, safe fallback."""
+import json
+import logging
+
+import numpy as np
+import pytest
+
+import submission.user_policy as up
+from submission import UserPolicy
+from submission.layout import TASK_ARMS, action_layout
+
+
+class ScriptedImpl:
+    """Stands in for a policy: returns a fixed action, or raises on demand."""
+
+    def __init__(self, env_name):
+        self.dim = action_layout(env_name).dim
+        self.raise_next = False
+        self.resets = 0
+
+    def reset(self):
+        self.resets += 1
+
+    def act(self, obs):
+        if self.raise_next:
+            raise KeyError("pointcloud")
+        a = np.full(self.dim, 2.0, dtype=np.float64)  # out of range on purpose: UserPolicy clips
+        a[action_layout("PushChair").finger_dims if self.dim == 22 else [11, 12]] = -1.0
+        return a
+
+
+@pytest.fixture
+def scripted(monkeypatch):
+    monkeypatch.setitem(up.POLICY_BUILDERS, "scripted", ScriptedImpl)
+    return "scripted"
+
+
+@pytest.mark.parametrize("env_name", [f"{t}-v0" for t in TASK_ARMS])
+def test_contract_for_every_task(env_name, scripted):
+    p = UserPolicy(env_name, policy=scripted)
+    assert p.obs_mode == "pointcloud"
+    p.reset()
+    a = p.act({})
+    assert a.dtype == np.float32 and a.shape == (action_layout(env_name).dim,)
+    assert a.min() >= -1 and a.max() <= 1
+
+
+def test_config_file_selects_the_policy(tmp_path, scripted):
+    cfg = tmp_path / "config.json"
+    cfg.write_text(json.dumps({"policies": {"PushChair": "scripted"}}))
+    assert UserPolicy("PushChair-v0", config_path=cfg).policy_name == "scripted"
+    with pytest.raises(RuntimeError, match="no valid entry for MoveBucket"):
+        UserPolicy("MoveBucket-v0", config_path=cfg)
+    with pytest.raises(RuntimeError, match="missing"):
+        UserPolicy("MoveBucket-v0", config_path=tmp_path / "nope.json")
+
+
+def test_shipped_config_names_a_known_policy_for_every_task():
+    for task in TASK_ARMS:
+        assert up.configured_policy(task) in up.available_policies()
+
+
+def test_unknown_names_fail_at_construction():
+    with pytest.raises(ValueError, match="unknown task"):
+        UserPolicy("OpenCabinetWindow-v0")
+    with pytest.raises(ValueError, match="unknown policy 'dreamer'"):
+        UserPolicy("PushChair-v0", policy="dreamer")
+    with pytest.raises(RuntimeError, match="ensemble"):
+        UserPolicy("PushChair-v0", policy="ensemble")
+
+
+def test_errors_inside_an_episode_give_the_safe_action_and_one_warning(scripted, caplog):
+    p = UserPolicy("PushChair-v0", policy=scripted)
+    p.reset()
+    first = p.act({})
+    p.impl.raise_next = True
+    with caplog.at_level(logging.WARNING, logger="submission"):
+        safe = [p.act({"agent": np.full(68, np.nan)}) for _ in range(3)]
+    assert len([r for r in caplog.records if "safe action" in r.message]) == 1
+    assert p.fallbacks == 3
+    lay = action_layout("PushChair")
+    for a in safe:
+        assert np.all(a[[i for i in range(22) if i not in lay.finger_dims]] == 0)
+        assert np.array_equal(a[lay.finger_dims], first[lay.finger_dims])  # keeps the grasp it had
+    p.reset()
+    assert p.fallbacks == 0
+
+
+def test_invalid_action_from_the_policy_falls_back(scripted, monkeypatch):
+    p = UserPolicy("MoveBucket-v0", policy=scripted)
+    monkeypatch.setattr(p.impl, "act", lambda obs: np.zeros(5))
+    assert p.act({}).shape == (22,) and p.fallbacks == 1
