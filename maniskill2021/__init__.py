@@ -17,7 +17,7 @@ if not os.environ.get("XDG_RUNTIME_DIR"):
 
 import gymnasium as gym
 
-from submission.layout import TASK_ARMS, task_name
+from .layout import TASK_ARMS, task_name
 
 from .tasks import TASK_CLASSES
 from .wrappers import MS1Wrapper

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from submission.layout import action_layout
+from ..layout import action_layout
 
 POLICY_KINDS = ("user_solution", "hrm", "ensemble", "random")
 REPO_ROOT = Path(__file__).resolve().parents[2]

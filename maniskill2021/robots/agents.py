@@ -9,7 +9,7 @@ import torch
 from mani_skill.agents.base_agent import BaseAgent
 from mani_skill.agents.registration import register_agent
 
-from submission.layout import ARM_SIDES, AgentLayout
+from ..layout import ARM_SIDES, AgentLayout
 
 from .assets import patched_urdf
 from .controller import MS1ControllerConfig, base_joint_names, controlled_joint_names

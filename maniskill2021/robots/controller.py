@@ -18,7 +18,7 @@ import torch
 from gymnasium import spaces
 from mani_skill.agents.controllers.base_controller import BaseController, ControllerConfig
 
-from submission.layout import ARM_SIDES, ActionLayout
+from ..layout import ARM_SIDES, ActionLayout
 
 CONTROL_FREQ_HZ = 100
 LPF_CUTOFF_HZ = 40.0

@@ -16,7 +16,7 @@ from mani_skill.sensors.camera import CameraConfig
 from mani_skill.utils import sapien_utils
 from mani_skill.utils.structs.types import DefaultMaterialsConfig, SceneConfig, SimConfig
 
-from submission.layout import AgentLayout, TASK_MASKS
+from ..layout import AgentLayout, TASK_MASKS
 from ..objects import ObjectModel, get_model, split_model_ids
 from ..robots import agent_class
 from ..robots.agents import BODY_GROUND_IGNORE_BIT

@@ -10,7 +10,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from submission.layout import MAX_EPISODE_STEPS, ActionLayout
+from ..layout import MAX_EPISODE_STEPS, ActionLayout
 
 SUCCESS_STEPS = 10
 
