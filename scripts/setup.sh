@@ -58,7 +58,13 @@ install_python_packages() {
   if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then log "python packages up to date"; return; fi
   # torch first and pinned: otherwise a dependency resolves torch to a multi-GB CUDA build.
   "$py" -m pip install -q --upgrade pip
-  "$py" -m pip install -q "torch==$TORCH_VERSION"
+  # TORCH_INDEX_URL (e.g. https://download.pytorch.org/whl/cpu, the Docker default) picks the CPU wheel
+  # where plain PyPI would serve the CUDA build; on the dev machines the CPU wheel is found locally.
+  if [ -n "${TORCH_INDEX_URL:-}" ]; then
+    "$py" -m pip install -q "torch==$TORCH_VERSION" --index-url "$TORCH_INDEX_URL"
+  else
+    "$py" -m pip install -q "torch==$TORCH_VERSION"
+  fi
   "$py" -m pip install -q -r requirements.txt
   echo "$want" > "$stamp"
 }

@@ -146,6 +146,8 @@ def main(argv=None) -> int:
     p.add_argument("--objects", default="procedural", choices=["procedural", "partnet"])
     p.add_argument("--max-steps", type=int, default=None, help="cap steps per episode (smoke tests)")
     p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--ray", default=None, metavar="ADDRESS",
+                   help="run episodes as Ray tasks: 'local' starts a local cluster, else a cluster address (e.g. auto, ray://host:10001)")
     p.add_argument("--resume", action="store_true", help="skip episodes already in OUT/episodes.jsonl")
     p.add_argument("--video", action="store_true", help="write an MP4 per episode (third-person camera)")
     p.add_argument("--out", type=Path, default=Path("results/eval"))
@@ -176,7 +178,12 @@ def main(argv=None) -> int:
             bar.set_postfix_str(f"success {ok}/{len(results)}")
             bar.update(1)
 
-        if args.workers <= 1:
+        if args.ray:
+            from maniskill2021.evaluation.ray_backend import run_on_ray
+
+            for ep in run_on_ray(args.ray, todo, config, args.workers, ROOT):
+                record(ep)
+        elif args.workers <= 1:
             _worker_init(config)
             for job in todo:
                 record(run_job(job))

@@ -1,6 +1,7 @@
 """One evaluation episode, with timing, the policy's own status, and crash capture."""
 from __future__ import annotations
 
+import hashlib
 import time
 import traceback
 from dataclasses import asdict, dataclass, field
@@ -24,6 +25,7 @@ class EpisodeResult:
     failure: Optional[str] = None
     error: Optional[str] = None
     traceback: Optional[str] = None
+    final_agent_sha1: Optional[str] = None  # fingerprint of the last agent vector: backends must agree on it
 
     def to_json(self) -> dict:
         return asdict(self)
@@ -52,6 +54,7 @@ def run_episode(env, policy, env_id: str, split: str, level: int, max_steps: Opt
                 frames.append(frame.reshape(frame.shape[-3:]).astype(np.uint8))
             done = terminated or truncated or (max_steps is not None and result.steps >= max_steps)
         result.success = bool(result.eval_info.get("success", False))
+        result.final_agent_sha1 = hashlib.sha1(np.ascontiguousarray(obs["agent"] if isinstance(obs, dict) else obs).tobytes()).hexdigest()
     except Exception as err:  # recorded as the 2021 error.log did; the run goes on
         result.error = f"{type(err).__name__}: {err}"
         result.traceback = traceback.format_exc()

@@ -18,10 +18,11 @@ class RandomPolicy:
 
     def __init__(self, env_name: str, seed: int = 0):
         self.dim = action_layout(env_name).dim
+        self.seed = seed
         self.rng = np.random.RandomState(seed)
 
     def reset(self):
-        pass
+        self.rng = np.random.RandomState(self.seed)  # same actions every episode, whichever worker runs it
 
     def act(self, obs):
         return self.rng.uniform(-1, 1, self.dim).astype(np.float32)

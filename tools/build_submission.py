@@ -1,0 +1,122 @@
+#!/usr/bin/env python
+"""Build the 2021 submission zip and verify it.
+
+    python tools/build_submission.py --out results/submission.zip [--verify-steps 5] [--no-verify]
+
+The zip holds `user_solution.py` at its root, the `submission/` package, `weights/` (when present), the pinned
+`requirements.txt` and an `environment.yml` (the 2021 format asked for a conda export). Verification unpacks
+it into a fresh temporary directory and, in a separate Python process whose working directory and
+PYTHONPATH are that directory (so only relative paths inside the zip can be used), imports `UserPolicy` and
+runs one short episode per task.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import zipfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+TASKS = ["OpenCabinetDoor-v0", "OpenCabinetDrawer-v0", "PushChair-v0", "MoveBucket-v0"]
+INCLUDE_DIRS = ("submission", "weights")
+INCLUDE_FILES = ("user_solution.py", "requirements.txt")
+SKIP_PARTS = ("__pycache__",)
+
+VERIFY_SCRIPT = r'''
+import json, sys, time
+sys.path.insert(0, ".")  # the unpacked zip: only its own relative paths
+import numpy as np
+from user_solution import UserPolicy
+import submission
+assert submission.__file__.startswith(sys.argv[1]), f"imported submission from {submission.__file__}, not the zip"
+sys.path.append(sys.argv[2])  # the kit, for the evaluation env only
+import maniskill2021
+report = {}
+for env_id in json.loads(sys.argv[3]):
+    policy = UserPolicy(env_id)
+    env = maniskill2021.make(env_id, obs_mode=policy.obs_mode, split="test")
+    policy.reset()
+    obs, _ = env.reset(seed=2000)
+    for step in range(int(sys.argv[4])):
+        action = policy.act(obs)
+        assert action.shape == env.action_space.shape and np.all(np.abs(action) <= 1), action
+        obs, _, term, trunc, info = env.step(action)
+        if term or trunc:
+            break
+    report[env_id] = {"steps": step + 1, "fallbacks": getattr(policy, "fallbacks", 0)}
+    env.close()
+print("VERIFY " + json.dumps(report))
+'''
+
+
+def environment_yml(requirements: list[str]) -> str:
+    pins = "\n".join(f"      - {r}" for r in ["torch==2.13.0"] + requirements)
+    return ("name: ms2021-submission\nchannels:\n  - defaults\ndependencies:\n  - python=3.11\n  - pip\n"
+            f"  - pip:\n{pins}\n")
+
+
+def files_to_pack(root: Path) -> list[Path]:
+    out = [root / f for f in INCLUDE_FILES if (root / f).exists()]
+    for d in INCLUDE_DIRS:
+        if (root / d).exists():
+            out += [p for p in sorted((root / d).rglob("*")) if p.is_file() and not any(s in p.parts for s in SKIP_PARTS)]
+    return out
+
+
+def build(out: Path, root: Path = ROOT) -> list[str]:
+    requirements = [l.strip() for l in (root / "requirements.txt").read_text().splitlines() if l.strip() and not l.startswith("#")]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    names = []
+    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zf:
+        for path in files_to_pack(root):
+            name = str(path.relative_to(root))
+            zf.write(path, name)
+            names.append(name)
+        zf.writestr("environment.yml", environment_yml(requirements))
+        names.append("environment.yml")
+    return names
+
+
+def verify(zip_path: Path, steps: int, tasks=TASKS) -> dict:
+    with tempfile.TemporaryDirectory(prefix="ms2021_submission_") as tmp:
+        with zipfile.ZipFile(zip_path) as zf:
+            zf.extractall(tmp)
+        if not (Path(tmp) / "user_solution.py").exists():
+            raise RuntimeError("user_solution.py is not at the root of the zip")
+        env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+        env["PYTHONPATH"] = tmp
+        proc = subprocess.run([sys.executable, "-c", VERIFY_SCRIPT, str(Path(tmp).resolve()), str(ROOT), json.dumps(tasks), str(steps)],
+                              cwd=tmp, env=env, capture_output=True, text=True)
+        lines = [l for l in proc.stdout.splitlines() if l.startswith("VERIFY ")]
+        if proc.returncode != 0 or not lines:
+            raise RuntimeError(f"self-check failed (exit {proc.returncode}):\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}")
+        return json.loads(lines[-1][len("VERIFY "):])
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--out", type=Path, default=Path("results/submission.zip"))
+    p.add_argument("--verify-steps", type=int, default=5)
+    p.add_argument("--tasks", nargs="+", default=TASKS)
+    p.add_argument("--no-verify", action="store_true")
+    args = p.parse_args(argv)
+    names = build(args.out)
+    size = args.out.stat().st_size / 1e6
+    print(f"wrote {args.out} ({len(names)} files, {size:.1f} MB)")
+    if not args.no_verify:
+        report = verify(args.out, args.verify_steps, args.tasks)
+        for env_id, r in report.items():
+            print(f"  self-check {env_id}: {r['steps']} steps, {r['fallbacks']} fallbacks")
+        if any(r["fallbacks"] for r in report.values()):
+            print("self-check FAILED: the policy fell back to the safe action", file=sys.stderr)
+            return 1
+        print("self-check passed")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
