@@ -16,8 +16,14 @@ setup:
 objects: $(SETUP_STAMP)
 	$(PY) tools/make_objects.py
 
-# Until the evaluator lands, the main job renders every task (scene + point cloud) on both splits.
+# The main job: score the shipped UserPolicy on train and test objects of all four tasks (leaderboard layout).
+EVAL_EPISODES ?= 10
+EVAL_WORKERS ?= 2
 eval: $(SETUP_STAMP)
+	@mkdir -p $(XDG_RUNTIME_DIR)
+	$(PY) tools/local_eval.py --policy user_solution --episodes $(EVAL_EPISODES) --workers $(EVAL_WORKERS) --out results/eval
+
+pictures: $(SETUP_STAMP)
 	@mkdir -p $(XDG_RUNTIME_DIR)
 	for env in OpenCabinetDoor-v0 OpenCabinetDrawer-v0 PushChair-v0 MoveBucket-v0; do \
 	  for split in train test; do $(PY) tools/show_task.py $$env --split $$split --seed 3 --out results/pictures || exit 1; done; \
