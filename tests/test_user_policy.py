@@ -65,8 +65,8 @@ def test_unknown_names_fail_at_construction():
         UserPolicy("OpenCabinetWindow-v0")
     with pytest.raises(ValueError, match="unknown policy 'dreamer'"):
         UserPolicy("PushChair-v0", policy="dreamer")
-    with pytest.raises(RuntimeError, match="ensemble"):
-        UserPolicy("PushChair-v0", policy="ensemble")
+    with pytest.raises(RuntimeError, match="manifest"):
+        UserPolicy("PushChair-v0", policy="ensemble", )
 
 
 def test_errors_inside_an_episode_give_the_safe_action_and_one_warning(scripted, caplog):

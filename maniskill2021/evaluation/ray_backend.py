@@ -58,3 +58,24 @@ def run_on_ray(address: str, jobs: list, config: dict, workers: int, root: Path)
     finally:
         if started_here:
             ray.shutdown()
+
+
+def map_on_ray(address: str, fn, jobs: list, workers: int, root: Path) -> Iterator:
+    """Run a picklable module-level function over jobs as Ray tasks (at most `workers` at a time), in completion order."""
+    import ray
+
+    started_here = not ray.is_initialized()
+    if started_here:
+        kwargs = {"num_cpus": max(workers, 1), "include_dashboard": False} if address == "local" else {"address": address}
+        ray.init(log_to_driver=False, runtime_env={"env_vars": {"PYTHONPATH": str(root)}}, **kwargs)
+    try:
+        remote = ray.remote(num_cpus=1)(fn)
+        queue, pending = list(jobs), []
+        while queue or pending:
+            while queue and len(pending) < max(workers, 1):
+                pending.append(remote.remote(queue.pop(0)))
+            done, pending = ray.wait(pending, num_returns=1)
+            yield ray.get(done[0])
+    finally:
+        if started_here:
+            ray.shutdown()

@@ -1,1 +1,5 @@
-"""Learned policies (point sampler, IL network, Decision Transformer, ensemble): arrive with the learning issue."""
+"""Learned policies: the shared point sampler, the IL network, the Decision Transformer, the ensemble."""
+from .ensemble import EnsemblePolicy
+from .checkpoints import WeightsError
+
+__all__ = ["EnsemblePolicy", "WeightsError"]

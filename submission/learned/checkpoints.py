@@ -1,0 +1,92 @@
+"""Weights and their manifest: what each file is, its sha256, config, data and validation loss.
+
+`weights/manifest.json` lists members; loading checks every entry and fails with an error that names the file:
+missing file, sha256 mismatch, wrong task, or a state dict that does not fit the configured network.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import torch
+
+from ..layout import task_name
+from .networks import DTConfig, DTNet, ILConfig, ILNet
+
+WEIGHTS_DIR = Path(__file__).resolve().parents[2] / "weights"
+MANIFEST = "manifest.json"
+KINDS = ("il", "dt")
+
+
+class WeightsError(RuntimeError):
+    """A listed checkpoint cannot be used; the message names the file and why."""
+
+
+def sha256_of(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def read_manifest(weights_dir: Path = WEIGHTS_DIR) -> dict:
+    path = Path(weights_dir) / MANIFEST
+    if not path.exists():
+        raise WeightsError(f"no weights manifest at {path}")
+    try:
+        manifest = json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise WeightsError(f"{path} is not valid JSON: {err}") from err
+    if not isinstance(manifest.get("members"), list):
+        raise WeightsError(f"{path} has no 'members' list")
+    return manifest
+
+
+def write_entry(weights_dir: Path, entry: dict) -> None:
+    """Add or replace (same file name) one member of the manifest."""
+    path = Path(weights_dir) / MANIFEST
+    manifest = json.loads(path.read_text()) if path.exists() else {"members": []}
+    manifest["members"] = [m for m in manifest["members"] if m["file"] != entry["file"]] + [entry]
+    path.write_text(json.dumps(manifest, indent=1) + "\n")
+
+
+def build_network(kind: str, config: dict):
+    if kind == "il":
+        return ILNet(ILConfig(**config))
+    if kind == "dt":
+        return DTNet(DTConfig(il=ILConfig(**config["il"]), context=config["context"], heads=config["heads"], layers=config["layers"]))
+    raise WeightsError(f"unknown member kind {kind!r}; expected one of {KINDS}")
+
+
+def load_member(entry: dict, task: str, weights_dir: Path = WEIGHTS_DIR):
+    path = Path(weights_dir) / entry["file"]
+    if not path.exists():
+        raise WeightsError(f"checkpoint {path} listed in the manifest is missing")
+    if entry.get("task") != task_name(task):
+        raise WeightsError(f"checkpoint {path} is for task {entry.get('task')!r}, not {task_name(task)!r}")
+    digest = sha256_of(path)
+    if digest != entry.get("sha256"):
+        raise WeightsError(f"checkpoint {path}: sha256 {digest[:12]}... does not match the manifest's {str(entry.get('sha256'))[:12]}...")
+    net = build_network(entry["kind"], entry["config"])
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+        net.load_state_dict(state)
+    except Exception as err:  # corrupt file or a different architecture: name the file, keep the cause
+        raise WeightsError(f"checkpoint {path} does not load into a {entry['kind']} network with its config: {err}") from err
+    return net.eval()
+
+
+def save_member(net, kind: str, config: dict, task: str, weights_dir: Path, name: str, extra: dict) -> dict:
+    weights_dir = Path(weights_dir)
+    weights_dir.mkdir(parents=True, exist_ok=True)
+    path = weights_dir / name
+    torch.save(net.state_dict(), path)
+    entry = {"file": name, "task": task_name(task), "kind": kind, "sha256": sha256_of(path), "config": config, **extra}
+    write_entry(weights_dir, entry)
+    return entry
+
+
+def members_for(task: str, weights_dir: Path = WEIGHTS_DIR) -> list[dict]:
+    return [m for m in read_manifest(weights_dir)["members"] if m.get("task") == task_name(task) and m.get("enabled", True)]

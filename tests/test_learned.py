@@ -1,0 +1,160 @@
+"""Learned-policy parts: sampler quotas and determinism, network shapes, loss, checkpoints and manifest
+errors, and a tiny end-to-end training run (synthetic demos) whose loss goes down."""
+import json
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tools"))
+
+from submission.learned import sampler  # noqa: E402
+from submission.learned.checkpoints import WeightsError, load_member, members_for, save_member  # noqa: E402
+from submission.learned.ensemble import EnsemblePolicy  # noqa: E402
+from submission.learned.networks import DTConfig, DTNet, ILConfig, ILNet, action_loss  # noqa: E402
+
+torch.set_num_threads(1)
+
+
+def cloud(n=5000, seed=0, k=3):
+    rng = np.random.RandomState(seed)
+    xyz = rng.rand(n, 3).astype(np.float32)
+    xyz[: n // 2, 2] = 0.0  # floor
+    seg = np.zeros((n, k), bool)
+    seg[-1500:, k - 1] = True  # robot (the last mask of every task)
+    if k == 3:
+        seg[n // 2 : n // 2 + 30, 0] = True  # a small handle inside...
+        seg[n // 2 : n // 2 + 900, 1] = True  # ...its link
+    return xyz, rng.rand(n, 3).astype(np.float32), seg
+
+
+def test_quotas_follow_the_maniskill_learn_rule():
+    q = sampler.mask_quotas(np.array([30, 900, 1500]))
+    assert q[0] == 30 and q.sum() <= 800 and q[1] > 50 and q[2] > q[1]
+    assert sampler.mask_quotas(np.array([10, 0, 20])).tolist() == [10, 0, 20]
+
+
+def test_sampler_drops_floor_fills_and_pads_deterministically():
+    xyz, rgb, seg = cloud()
+    a = sampler.sample_points(xyz, rgb, seg, "OpenCabinetDoor", np.random.RandomState(1))
+    b = sampler.sample_points(xyz, rgb, seg, "OpenCabinetDoor", np.random.RandomState(1))
+    assert all(np.array_equal(a[k], b[k]) for k in a)
+    above = xyz[:, 2] > sampler.GROUND_Z
+    expected = sampler.mask_quotas(seg[above].sum(0)).sum() + (~seg[above].any(1)).sum()
+    assert a["xyz"].shape == (1200, 3) and a["seg"].shape == (1200, 3) and a["valid"].sum() == min(1200, expected)
+    # every handle point is drawn for its own mask; some come again with the link (as in ManiSkill-Learn)
+    assert (a["xyz"][a["valid"], 2] > 0).all() and a["seg"][:, 0].sum() >= 30
+    few = sampler.sample_points(xyz[:2600], rgb[:2600], seg[:2600], "OpenCabinetDoor", np.random.RandomState(0))
+    assert few["valid"].sum() == 100 and not few["xyz"][~few["valid"]].any()
+
+
+def test_color_masks_for_the_mobile_tasks():
+    xyz, rgb, seg = cloud(k=1)
+    rgb[:] = 0.5
+    rgb[:100] = (1.0, 0.0, 0.0)
+    xyz[:100, 2] = 0.05
+    s = sampler.sample_points(xyz, rgb, seg, "PushChair-v0", np.random.RandomState(0))
+    assert sampler.mask_names("PushChair-v0") == ("robot", "red_target") and s["seg"][:, 1].sum() == sampler.mask_quotas([1500, 100])[1]
+
+
+def il_config(agent=38, action=13, masks=3, arms=1):
+    return ILConfig(agent_dim=agent, action_dim=action, n_masks=masks, n_arms=arms, embed=16, width=32, layers=1, heads=2)
+
+
+def batch(b=2, n=64, k=3, agent=38):
+    return [torch.randn(b, n, 3), torch.rand(b, n, 3), torch.rand(b, n, k) > 0.5, torch.ones(b, n, dtype=torch.bool), torch.randn(b, agent)]
+
+
+def test_network_shapes_and_range():
+    net = ILNet(il_config())
+    out = net(*batch())
+    assert out.shape == (2, 13) and out.abs().max() <= 1
+    dt = DTNet(DTConfig(il=il_config(), context=4), net)
+    seq = [x[:, None].expand(-1, 3, *x.shape[1:]) for x in batch()]
+    assert dt(*seq).shape == (2, 3, 13)
+    dual = ILNet(il_config(68, 22, 2, 2))
+    assert dual(*batch(k=2, agent=68)).shape == (2, 22)
+
+
+def test_loss_is_l2_plus_beta_l1():
+    pred, target = torch.tensor([[3.0, 4.0]]), torch.zeros(1, 2)
+    assert action_loss(pred, target, beta=0.5).item() == pytest.approx(5.0 + 0.5 * 7.0)
+
+
+def test_checkpoint_round_trip_and_manifest_errors(tmp_path):
+    net = ILNet(il_config())
+    entry = save_member(net, "il", il_config().to_dict(), "OpenCabinetDoor", tmp_path, "door_il.pt", {"val_loss": 0.1})
+    loaded = load_member(entry, "OpenCabinetDoor", tmp_path)
+    x = batch()
+    assert torch.allclose(net.eval()(*x), loaded(*x))
+    assert [m["file"] for m in members_for("OpenCabinetDoor-v0", tmp_path)] == ["door_il.pt"]
+    with pytest.raises(WeightsError, match="door_il.pt.*for task 'OpenCabinetDoor', not 'PushChair'"):
+        load_member(entry, "PushChair", tmp_path)
+    (tmp_path / "door_il.pt").write_bytes(b"corrupt")
+    with pytest.raises(WeightsError, match="door_il.pt: sha256"):
+        load_member(entry, "OpenCabinetDoor", tmp_path)
+    bad = dict(entry, sha256=__import__("hashlib").sha256(b"corrupt").hexdigest())
+    with pytest.raises(WeightsError, match="door_il.pt does not load"):
+        load_member(bad, "OpenCabinetDoor", tmp_path)
+    (tmp_path / "door_il.pt").unlink()
+    with pytest.raises(WeightsError, match="door_il.pt listed in the manifest is missing"):
+        load_member(entry, "OpenCabinetDoor", tmp_path)
+    with pytest.raises(WeightsError, match="no weights manifest"):
+        members_for("OpenCabinetDoor", tmp_path / "nowhere")
+    (tmp_path / "manifest.json").write_text("{not json")
+    with pytest.raises(WeightsError, match="not valid JSON"):
+        members_for("OpenCabinetDoor", tmp_path)
+
+
+def test_wrong_shape_checkpoint_names_the_file(tmp_path):
+    entry = save_member(ILNet(il_config()), "il", il_config().to_dict(), "OpenCabinetDoor", tmp_path, "x.pt", {})
+    entry["config"] = dict(entry["config"], width=64)
+    with pytest.raises(WeightsError, match="x.pt does not load"):
+        load_member(entry, "OpenCabinetDoor", tmp_path)
+
+
+def write_synthetic_demos(path: Path, episodes=6, steps=12, seed=0):
+    """Demos whose action is a simple function of the agent vector, so a few iterations can learn it."""
+    rng = np.random.RandomState(seed)
+    m = episodes * steps
+    agent = rng.randn(m, 38).astype(np.float32)
+    action = np.tanh(agent[:, :13] * 0.8).astype(np.float32)
+    with h5py.File(path, "w") as f:
+        f["xyz"] = rng.rand(m, 1200, 3).astype(np.float16)
+        f["rgb"] = rng.randint(0, 255, (m, 1200, 3)).astype(np.uint8)
+        f["seg"] = rng.rand(m, 1200, 3) > 0.8
+        f["valid"] = np.ones((m, 1200), bool)
+        f["agent"], f["action"] = agent, action
+        f["episode"] = np.repeat(np.arange(episodes), steps).astype(np.int32)
+        f["t"] = np.tile(np.arange(steps), episodes).astype(np.int32)
+        f.attrs["env_id"] = "OpenCabinetDoor-v0"
+        f.attrs["mask_names"] = json.dumps(["handle", "target_link", "robot"])
+
+
+def test_tiny_training_run_lowers_the_loss_and_feeds_the_ensemble(tmp_path):
+    import train_dt
+    import train_il
+
+    data = tmp_path / "samples.h5"
+    write_synthetic_demos(data)
+    args = train_il.TrainILArgs(data=data, name="door_il.pt", out_dir=tmp_path / "w", run_dir=tmp_path / "run",
+                                iters=60, batch=16, lr=3e-3, eval_every=20, embed=16, width=32, layers=1, heads=2, device="cpu")
+    entry = train_il.train(args)
+    history = [json.loads(l) for l in (tmp_path / "run" / "history.jsonl").read_text().splitlines()]
+    assert history[-1]["train_loss"] < history[0]["train_loss"] * 0.9 or entry["val_loss"] < history[0]["val_loss"]
+    assert (tmp_path / "run" / "loss.png").exists() and entry["dataset"]["samples"] == 72 and entry["sha256"]
+    dt_args = train_dt.TrainDTArgs(data=data, il="door_il.pt", name="door_dt.pt", out_dir=tmp_path / "w",
+                                   run_dir=tmp_path / "run_dt", context=3, iters=10, batch=4, eval_every=5, device="cpu")
+    train_dt.train(dt_args)
+    policy = EnsemblePolicy("OpenCabinetDoor-v0", weights_dir=tmp_path / "w")
+    assert [e["kind"] for e, _ in policy.members] == ["il", "dt"]
+    xyz, rgb, seg = cloud()
+    obs = {"agent": np.zeros(38, np.float32), "pointcloud": {"xyz": xyz, "rgb": rgb, "seg": seg}}
+    policy.reset()
+    for _ in range(4):
+        a = policy.act(obs)
+    assert a.shape == (13,) and a.dtype == np.float32 and np.all(np.abs(a) <= 1)

@@ -1,0 +1,93 @@
+"""Shared by train_il.py and train_dt.py: the demo sample file, episode-level validation split, the loop.
+
+Sample file (written by generate_demos.py --convert): HDF5 with xyz (M,1200,3) f16, rgb (M,1200,3) u8,
+seg (M,1200,K) bool, valid (M,1200) bool, agent (M,A) f32, action (M,D) f32, episode (M,) i32, t (M,) i32,
+and attrs env_id, mask_names, sha256 (of the source trajectories).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+FIELDS = ("xyz", "rgb", "seg", "valid", "agent")
+
+
+@dataclass
+class Samples:
+    arrays: dict
+    env_id: str
+    digest: str
+
+    def __len__(self):
+        return len(self.arrays["action"])
+
+    def batch(self, idx: np.ndarray) -> tuple[list[torch.Tensor], torch.Tensor]:
+        a = self.arrays
+        xs = [torch.from_numpy(a["xyz"][idx].astype(np.float32)), torch.from_numpy(a["rgb"][idx].astype(np.float32) / 255.0),
+              torch.from_numpy(a["seg"][idx]), torch.from_numpy(a["valid"][idx]), torch.from_numpy(a["agent"][idx])]
+        return xs, torch.from_numpy(a["action"][idx])
+
+
+def load_samples(path: Path) -> Samples:
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        arrays = {k: f[k][()] for k in ("xyz", "rgb", "seg", "valid", "agent", "action", "episode", "t")}
+        env_id = f.attrs["env_id"]
+    h = hashlib.sha256()
+    for k in sorted(arrays):
+        h.update(np.ascontiguousarray(arrays[k]).tobytes()[:1 << 20])  # a content fingerprint, bounded cost
+        h.update(str(arrays[k].shape).encode())
+    return Samples(arrays, str(env_id), h.hexdigest())
+
+
+def split_episodes(episode: np.ndarray, val_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Index arrays (train, val), split by whole episodes so validation frames are from unseen episodes."""
+    ids = np.unique(episode)
+    rng = np.random.RandomState(seed)
+    n_val = max(1, int(round(len(ids) * val_fraction))) if len(ids) > 1 else 0
+    val_ids = set(rng.permutation(ids)[:n_val].tolist())
+    is_val = np.array([e in val_ids for e in episode])
+    return np.flatnonzero(~is_val), np.flatnonzero(is_val)
+
+
+def device_of(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+def save_curve(history: list[dict], path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    it = [h["iter"] for h in history]
+    ax.plot(it, [h["train_loss"] for h in history], label="train")
+    if any(h.get("val_loss") is not None for h in history):
+        ax.plot([h["iter"] for h in history if h.get("val_loss") is not None],
+                [h["val_loss"] for h in history if h.get("val_loss") is not None], label="validation")
+    ax.set_xlabel("iteration"), ax.set_ylabel("loss"), ax.set_title(title), ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def write_history(history: list[dict], path: Path) -> None:
+    path.write_text("\n".join(json.dumps(h) for h in history) + "\n")
+
+
+class Timer:
+    def __init__(self):
+        self.start = time.time()
+
+    def __call__(self) -> float:
+        return time.time() - self.start

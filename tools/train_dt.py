@@ -1,0 +1,118 @@
+#!/usr/bin/env python
+"""Train the Decision Transformer on demo windows, starting from a trained IL checkpoint.
+
+    python tools/train_dt.py --data demos/OpenCabinetDrawer-v0/samples.h5 --il drawer_il_s0.pt \
+        --name drawer_dt_s0.pt --context 8 --iters 1500
+"""
+from __future__ import annotations
+
+import sys
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tools"))
+
+import numpy as np
+import torch
+
+from _training import Timer, device_of, load_samples, save_curve, split_episodes, write_history
+
+
+@dataclass
+class TrainDTArgs:
+    data: Path
+    il: str
+    """file name of the IL member in --out-dir to start from"""
+    name: str = "dt.pt"
+    out_dir: Path = Path("weights")
+    run_dir: Path = Path("runs/dt")
+    context: int = 8
+    iters: int = 1500
+    batch: int = 8
+    lr: float = 1e-4
+    beta: float = 0.5
+    val_fraction: float = 0.1
+    eval_every: int = 100
+    seed: int = 0
+    device: str = "auto"
+
+
+def windows(episode: np.ndarray, t: np.ndarray, idx: np.ndarray, k: int) -> np.ndarray:
+    """(W, k) index windows of consecutive steps of one episode, ending at every sample in idx with t >= k-1."""
+    out = []
+    pos = {(int(e), int(s)): i for i, (e, s) in enumerate(zip(episode, t))}
+    for i in idx:
+        e, s = int(episode[i]), int(t[i])
+        if s >= k - 1 and all((e, s - j) in pos for j in range(k)):
+            out.append([pos[(e, s - j)] for j in reversed(range(k))])
+    return np.asarray(out, dtype=np.int64).reshape(-1, k)
+
+
+def train(args: TrainDTArgs) -> dict:
+    from submission.learned.checkpoints import load_member, members_for, save_member
+    from submission.learned.networks import DTConfig, DTNet, action_loss
+
+    torch.manual_seed(args.seed)
+    data = load_samples(args.data)
+    il_entry = next((m for m in members_for(data.env_id, args.out_dir) if m["file"] == args.il), None)
+    if il_entry is None or il_entry["kind"] != "il":
+        raise SystemExit(f"no IL member {args.il!r} for {data.env_id} in {args.out_dir}/manifest.json")
+    il = load_member(il_entry, data.env_id, args.out_dir)
+    from submission.learned.networks import ILConfig
+
+    cfg = DTConfig(il=ILConfig(**il_entry["config"]), context=args.context)
+    device = device_of(args.device)
+    net = DTNet(cfg, il).to(device)
+    train_idx, val_idx = split_episodes(data.arrays["episode"], args.val_fraction, args.seed)
+    tw = windows(data.arrays["episode"], data.arrays["t"], train_idx, args.context)
+    vw = windows(data.arrays["episode"], data.arrays["t"], val_idx, args.context)
+    if len(tw) == 0:
+        raise SystemExit(f"no training windows of length {args.context}: episodes are too short")
+    opt = torch.optim.AdamW(net.parameters(), lr=args.lr)
+    rng = np.random.RandomState(args.seed)
+    args.run_dir.mkdir(parents=True, exist_ok=True)
+    history, best, best_state, timer = [], float("inf"), None, Timer()
+    from tqdm import trange
+
+    def seq_batch(w):
+        xs, target = data.batch(w.reshape(-1))
+        b = len(w)
+        return [x.reshape(b, args.context, *x.shape[1:]).to(device) for x in xs], target.reshape(b, args.context, -1).to(device)
+
+    for it in trange(1, args.iters + 1, desc="train_dt"):
+        net.train()
+        xs, target = seq_batch(tw[rng.choice(len(tw), args.batch)])
+        loss = action_loss(net(*xs), target, args.beta)
+        opt.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
+        opt.step()
+        if it % args.eval_every == 0 or it == args.iters:
+            val = None
+            if len(vw):
+                net.eval()
+                with torch.no_grad():
+                    vals = [float(action_loss(net(*seq_batch(vw[s:s + 8])[0]), seq_batch(vw[s:s + 8])[1], args.beta)) * len(vw[s:s + 8])
+                            for s in range(0, len(vw), 8)]
+                val = sum(vals) / len(vw)
+            history.append({"iter": it, "train_loss": float(loss), "val_loss": val, "seconds": timer()})
+            score = val if val is not None else float(loss)
+            if score < best:
+                best, best_state = score, {k: v.detach().cpu().clone() for k, v in net.state_dict().items()}
+    net.load_state_dict(best_state)
+    save_curve(history, args.run_dir / "loss.png", f"DT {data.env_id}")
+    write_history(history, args.run_dir / "history.jsonl")
+    entry = save_member(net.cpu(), "dt", cfg.to_dict(), data.env_id, args.out_dir, args.name, {
+        "val_loss": best, "init_from": args.il,
+        "dataset": {"path": str(args.data), "samples": len(data), "windows": int(len(tw)), "sha256": data.digest},
+        "train_args": {k: str(v) for k, v in asdict(args).items()}})
+    print(f"saved {args.out_dir / args.name} (best loss {best:.4f}); curves in {args.run_dir}")
+    return entry
+
+
+if __name__ == "__main__":
+    import tyro
+
+    train(tyro.cli(TrainDTArgs))

@@ -1,0 +1,109 @@
+#!/usr/bin/env python
+"""Train the IL network on converted demos; writes a checkpoint, a manifest entry, and loss curves.
+
+    python tools/train_il.py --data demos/OpenCabinetDrawer-v0/samples.h5 --iters 3000 --seed 0 \
+        --out-dir weights --name drawer_il_s0.pt --run-dir runs/drawer_il_s0
+"""
+from __future__ import annotations
+
+import sys
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tools"))
+
+import numpy as np
+import torch
+
+from _training import Timer, device_of, load_samples, save_curve, split_episodes, write_history
+
+
+@dataclass
+class TrainILArgs:
+    data: Path
+    """samples.h5 from generate_demos.py --convert"""
+    name: str = "il.pt"
+    out_dir: Path = Path("weights")
+    run_dir: Path = Path("runs/il")
+    iters: int = 3000
+    batch: int = 32
+    lr: float = 3e-4
+    weight_decay: float = 1e-4
+    beta: float = 0.5
+    """weight of the L1 term of the loss"""
+    val_fraction: float = 0.1
+    eval_every: int = 200
+    seed: int = 0
+    device: str = "auto"
+    embed: int = 64
+    width: int = 128
+    layers: int = 2
+    heads: int = 4
+
+
+def train(args: TrainILArgs) -> dict:
+    from submission.layout import action_layout, agent_layout
+    from submission.learned.checkpoints import save_member
+    from submission.learned.networks import ILConfig, ILNet, action_loss
+
+    torch.manual_seed(args.seed)
+    np.random.seed(args.seed)
+    data = load_samples(args.data)
+    train_idx, val_idx = split_episodes(data.arrays["episode"], args.val_fraction, args.seed)
+    n_arms = agent_layout(data.env_id).n_arms
+    cfg = ILConfig(agent_dim=agent_layout(data.env_id).dim, action_dim=action_layout(data.env_id).dim,
+                   n_masks=data.arrays["seg"].shape[-1], n_arms=n_arms, embed=args.embed, width=args.width,
+                   layers=args.layers, heads=args.heads)
+    device = device_of(args.device)
+    net = ILNet(cfg).to(device)
+    opt = torch.optim.AdamW(net.parameters(), lr=args.lr, weight_decay=args.weight_decay)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, args.iters)
+    rng = np.random.RandomState(args.seed)
+    args.run_dir.mkdir(parents=True, exist_ok=True)
+    history, best, best_state, timer = [], float("inf"), None, Timer()
+    from tqdm import trange
+
+    for it in trange(1, args.iters + 1, desc="train_il"):
+        net.train()
+        xs, target = data.batch(rng.choice(train_idx, args.batch))
+        loss = action_loss(net(*[x.to(device) for x in xs]), target.to(device), args.beta)
+        opt.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
+        opt.step()
+        sched.step()
+        if it % args.eval_every == 0 or it == args.iters:
+            val = evaluate(net, data, val_idx, args, device) if len(val_idx) else None
+            history.append({"iter": it, "train_loss": float(loss), "val_loss": val, "seconds": timer()})
+            score = val if val is not None else float(loss)
+            if score < best:
+                best, best_state = score, {k: v.detach().cpu().clone() for k, v in net.state_dict().items()}
+    net.load_state_dict(best_state)
+    save_curve(history, args.run_dir / "loss.png", f"IL {data.env_id}")
+    write_history(history, args.run_dir / "history.jsonl")
+    entry = save_member(net.cpu(), "il", cfg.to_dict(), data.env_id, args.out_dir, args.name, {
+        "val_loss": best, "dataset": {"path": str(args.data), "samples": len(data), "train": int(len(train_idx)),
+                                      "val": int(len(val_idx)), "sha256": data.digest},
+        "train_args": {k: str(v) for k, v in asdict(args).items()}})
+    print(f"saved {args.out_dir / args.name} (best {'validation' if len(val_idx) else 'train'} loss {best:.4f}); curves in {args.run_dir}")
+    return entry
+
+
+@torch.no_grad()
+def evaluate(net, data, idx, args, device) -> float:
+    from submission.learned.networks import action_loss
+
+    net.eval()
+    losses = []
+    for start in range(0, len(idx), 64):
+        xs, target = data.batch(idx[start:start + 64])
+        losses.append(float(action_loss(net(*[x.to(device) for x in xs]), target.to(device), args.beta)) * len(target))
+    return sum(losses) / len(idx)
+
+
+if __name__ == "__main__":
+    import tyro
+
+    train(tyro.cli(TrainILArgs))
