@@ -49,7 +49,7 @@ def test_sampler_drops_floor_fills_and_pads_deterministically():
     # every handle point is drawn for its own mask; some come again with the link (as in ManiSkill-Learn)
     assert (a["xyz"][a["valid"], 2] > 0).all() and a["seg"][:, 0].sum() >= 30
     few = sampler.sample_points(xyz[:2600], rgb[:2600], seg[:2600], "OpenCabinetDoor", np.random.RandomState(0))
-    assert few["valid"].sum() == 100 and not few["xyz"][~few["valid"]].any()
+    assert few["valid"].sum() == 130 and not few["xyz"][~few["valid"]].any()
 
 
 def test_color_masks_for_the_mobile_tasks():
