@@ -37,19 +37,40 @@ def check_observation(obs, env_name: str) -> None:
 class Observation:
     """One step's observation with names instead of indices. Invalid points (NaN) are dropped."""
 
+    _cloud: tuple | None = None  # the filtered (xyz, rgb, seg), built on first use
+
     def __init__(self, obs: dict, env_name: str):
         check_observation(obs, env_name)
         self.task = task_name(env_name)
         self.layout: AgentLayout = agent_layout(self.task)
         self.agent = np.asarray(obs["agent"], dtype=np.float64)
-        pc = obs["pointcloud"]
-        xyz = np.asarray(pc["xyz"], dtype=np.float32)
-        finite = np.all(np.isfinite(xyz), axis=1)
-        self.xyz = xyz[finite]
-        self.rgb = np.asarray(pc["rgb"], dtype=np.float32)[finite]
-        self.seg = np.asarray(pc["seg"], dtype=bool)[finite]
+        self._pc = obs["pointcloud"]
         self.mask_names = TASK_MASKS[self.task]
         self._hands: dict[str, np.ndarray] = {}
+        self._cloud: tuple | None = None
+
+    def _filtered_cloud(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        # Built on first use: most steps of a plan never read the 192k points, and filtering them costs ~10 ms.
+        if self._cloud is None:
+            xyz = np.asarray(self._pc["xyz"], dtype=np.float32)
+            rgb = np.asarray(self._pc["rgb"], dtype=np.float32)
+            seg = np.asarray(self._pc["seg"], dtype=bool)
+            finite = np.isfinite(xyz).all(axis=1)
+            if not finite.all():
+                xyz, rgb, seg = xyz[finite], rgb[finite], seg[finite]
+            self._cloud = (xyz, rgb, seg)
+        return self._cloud
+
+    def _set_cloud_part(self, i: int, value: np.ndarray) -> None:
+        """Replace one array of the cloud (synthetic observations in tests build them part by part)."""
+        parts = list(self._cloud) if self._cloud is not None else [np.zeros((0, 3), np.float32), np.zeros((0, 3), np.float32),
+                                                                   np.zeros((0, len(getattr(self, "mask_names", ()))), bool)]
+        parts[i] = value
+        self._cloud = tuple(parts)
+
+    xyz = property(lambda self: self._filtered_cloud()[0], lambda self, v: self._set_cloud_part(0, v))
+    rgb = property(lambda self: self._filtered_cloud()[1], lambda self, v: self._set_cloud_part(1, v))
+    seg = property(lambda self: self._filtered_cloud()[2], lambda self, v: self._set_cloud_part(2, v))
 
     # ---- agent vector ----
     @property

@@ -20,6 +20,7 @@ from ..layout import AgentLayout, TASK_MASKS
 from ..objects import ObjectModel, get_model, split_model_ids
 from ..robots import agent_class
 from ..robots.agents import BODY_GROUND_IGNORE_BIT
+from . import geometry as geo
 from .pointcloud import CameraFrame, fuse_pointcloud, rgbd_from_frames
 
 SIM_FREQ_HZ = 500
@@ -169,9 +170,7 @@ class MS1BaseEnv(BaseEnv):
         self.ground = builder.build_static(name="ground")
         for body in self.ground._bodies:
             for shape in body.collision_shapes:
-                g = shape.get_collision_groups()
-                g[2] |= 1 << BODY_GROUND_IGNORE_BIT
-                shape.set_collision_groups(g)
+                geo.set_group2_bit(shape, BODY_GROUND_IGNORE_BIT)
 
     def _load_task_objects(self, model: ObjectModel) -> None:
         raise NotImplementedError

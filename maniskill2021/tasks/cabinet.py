@@ -53,16 +53,12 @@ class OpenCabinetEnv(MS1BaseEnv):
         for joint in self._cab.joints:
             moving = joint.type in ("revolute", "revolute_unwrapped", "prismatic")
             for shape in joint.child_link.collision_shapes:
-                g = shape.get_collision_groups()
-                g[2] |= 1 << CABINET_GROUND_IGNORE_BIT
+                geo.set_group2_bit(shape, CABINET_GROUND_IGNORE_BIT)
                 if moving:
-                    g[2] |= 1 << MOVING_PARTS_IGNORE_BIT
-                shape.set_collision_groups(g)
+                    geo.set_group2_bit(shape, MOVING_PARTS_IGNORE_BIT)
         for body in self.ground._bodies:
             for shape in body.collision_shapes:
-                g = shape.get_collision_groups()
-                g[2] |= 1 << CABINET_GROUND_IGNORE_BIT
-                shape.set_collision_groups(g)
+                geo.set_group2_bit(shape, CABINET_GROUND_IGNORE_BIT)
 
     def _target_candidates(self) -> list:
         types = ("revolute", "revolute_unwrapped") if self.JOINT_TYPE == "revolute" else ("prismatic",)

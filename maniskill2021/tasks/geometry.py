@@ -140,3 +140,10 @@ def rigid_state(component) -> np.ndarray:
     """13-D [p, q(wxyz), v, w] of a rigid body."""
     pose = component.entity_pose
     return np.concatenate([pose.p, pose.q, component.linear_velocity, component.angular_velocity])
+
+
+def set_group2_bit(shape, bit: int) -> None:
+    """Set a bit of collision-group word 2: two shapes sharing a word-2 bit never collide (SAPIEN/PhysX rule)."""
+    g = shape.get_collision_groups()
+    g[2] |= 1 << bit
+    shape.set_collision_groups(g)

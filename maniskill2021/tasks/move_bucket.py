@@ -6,12 +6,12 @@ import math
 import numpy as np
 import sapien
 import torch
-from mani_skill.utils import sapien_utils
 from mani_skill.utils.registration import register_env
 
 from ..objects import ObjectModel
 from . import geometry as geo
-from .base import MS1BaseEnv, StaticTracker, tilt_angle
+from .base import tilt_angle
+from .mobile import FreeObjectEnv
 
 BUCKET_DENSITY = 1000.0
 BUCKET_FRICTION = 0.5
@@ -24,31 +24,17 @@ BUCKET_DIST, BUCKET_THETA, BUCKET_YAW = (0.8, 1.2), (-math.pi, math.pi), (-math.
 ROBOT_DIST, ROBOT_PHI, ROBOT_YAW_PERTURB = (0.6, 0.8), (-0.4 * math.pi, 0.4 * math.pi), (-0.05 * math.pi, 0.05 * math.pi)
 SETTLE_SIM_STEPS = 25
 SUCCESS_TILT = 0.1 * math.pi
-STATIC_MAX_V, STATIC_MAX_ANG_V = 0.1, 0.2
-BUCKET_SAMPLE_POINTS = 512
-MAX_DOF = 2
 
 
-class MoveBucketEnv(MS1BaseEnv):
+class MoveBucketEnv(FreeObjectEnv):
     TASK = "MoveBucket"
-    N_ARMS = 2
+    MAX_DOF = 2
     ROBOT_START_HEIGHT = 0.5
     OBJECT_FRICTION = BUCKET_FRICTION
     DENSE_REWARD_SCALE = 20.0
 
-    def _third_person_pose(self):
-        return sapien_utils.look_at([-2.5, -2.5, 3.0], [0.0, 0.0, 0.3])
-
     def _load_task_objects(self, model: ObjectModel) -> None:
-        loader = self.scene.create_urdf_loader()
-        loader.fix_root_link = False
-        loader.scale = model.scale
-        loader.set_density(BUCKET_DENSITY)
-        loader.set_material(BUCKET_FRICTION, BUCKET_FRICTION, 0.0)
-        loader.load_multiple_collisions_from_file = True
-        loader.name = "bucket"
-        self.bucket = loader.load(str(model.urdf_path))
-        self._art = self.bucket._objs[0]
+        self.bucket = self._load_free_articulation(model, "bucket", BUCKET_DENSITY, BUCKET_FRICTION, multiple_collisions=True)
 
         builder = self.scene.create_actor_builder()
         builder.add_box_collision(half_size=PLATFORM_HALF_SIZE, material=sapien.physx.PhysxMaterial(BUCKET_FRICTION, BUCKET_FRICTION, 0.0))
@@ -63,8 +49,7 @@ class MoveBucketEnv(MS1BaseEnv):
         self.ball = builder.build(name="ball")
         self._ball = self.ball._bodies[0]
 
-    def _after_task_reconfigure(self):
-        self._root = self._art.links[0]
+    def _after_object_reconfigure(self):
         self._handle_joint = self._art.active_joints[0]
         self._body = self._handle_joint.parent_link
         lo, hi = self._handle_joint.limit[0]
@@ -76,8 +61,6 @@ class MoveBucketEnv(MS1BaseEnv):
         lo_w, hi_w = geo.articulation_aabb(self._art)
         self._bottom_offset = 2.0 - lo_w[2]
         self._aabb_height = hi_w[2] - lo_w[2]
-        rng = np.random.RandomState(0)
-        self._link_points = [(l, geo.sample_render_surface(l.entity, BUCKET_SAMPLE_POINTS // len(self._art.links) + 1, rng)) for l in self._art.links]
 
     def _rest_qpos(self) -> np.ndarray:
         q = np.zeros(self._art.dof, dtype=np.float32)
@@ -91,14 +74,11 @@ class MoveBucketEnv(MS1BaseEnv):
         xy = dist * np.array([math.cos(theta), math.sin(theta)])
         self._art.set_root_pose(sapien.Pose([xy[0], xy[1], self._bottom_offset], geo.quat_from_yaw(yaw)))
         self._art.set_qpos(self._rest_qpos())
-        self._art.set_qvel(np.zeros(self._art.dof, dtype=np.float32))
-        self._art.set_root_linear_velocity(np.zeros(3))
-        self._art.set_root_angular_velocity(np.zeros(3))
+        self._stop_object()
         self._ball.set_pose(sapien.Pose([xy[0], xy[1], self._aabb_height + BALL_RADIUS]))
         self._ball.set_linear_velocity(np.zeros(3))
         self._ball.set_angular_velocity(np.zeros(3))
         self.init_bucket_height = float(self._body.entity_pose.p[2] + self._body.cmass_local_pose.p[2])
-        self._static = StaticTracker(STATIC_MAX_V, STATIC_MAX_ANG_V)
         a = theta + phi
         return xy + r_dist * np.array([math.cos(a), math.sin(a)]), a - math.pi + perturb
 
@@ -106,23 +86,17 @@ class MoveBucketEnv(MS1BaseEnv):
         for _ in range(SETTLE_SIM_STEPS):
             self.scene.step()
 
-    def _static_trackers(self):
-        return [(self._static, self._root.entity_pose)] if hasattr(self, "_static") else []
-
     def ball_in_bucket(self) -> bool:
         local = geo.transform_points(self._body.entity_pose.inv(), np.asarray(self._ball.entity_pose.p)[None])[0]
         lo, hi = self._bb_local
         return bool(np.all(local > lo) and np.all(local < hi))
 
-    def bucket_xy_distance(self) -> float:
-        return float(np.linalg.norm(self._root.entity_pose.p[:2]))
-
     def evaluate(self):
         pose = self._root.entity_pose
         balls = self.ball_in_bucket()
-        above = self.bucket_xy_distance() < TARGET_RADIUS
+        above = self.root_xy_distance() < TARGET_RADIUS
         standing = tilt_angle(pose) < SUCCESS_TILT
-        static = self._static.is_static(pose, self._root.linear_velocity, self._root.angular_velocity, int(self.elapsed_steps[0]))
+        static = self.root_static()
         return {
             "balls_in_bucket": torch.tensor([balls]),
             "bucket_above_platform": torch.tensor([above]),
@@ -131,24 +105,14 @@ class MoveBucketEnv(MS1BaseEnv):
             "success": torch.tensor([balls and above and standing and static]),
         }
 
-    def _point_masks(self, xyz, seg_ids):
-        return self.robot_mask(seg_ids)[:, None]
-
-    def bucket_points(self) -> np.ndarray:
-        return np.concatenate([geo.transform_points(l.entity_pose, p) for l, p in self._link_points])
-
     def _task_state(self):
-        bucket = np.concatenate([geo.rigid_state(self._root), geo.pad(self._art.get_qpos(), MAX_DOF), geo.pad(self._art.get_qvel(), MAX_DOF)])
-        return np.concatenate([geo.rigid_state(self._ball), bucket])
+        return np.concatenate([geo.rigid_state(self._ball), self._object_state()])
 
     def compute_dense_reward(self, obs, action, info):
-        tips = self.agent.finger_tips().reshape(-1, 3)
-        pts = self.bucket_points()
-        d = float(np.mean([np.min(np.linalg.norm(pts - t, axis=1)) for t in tips]))
-        pose = self._root.entity_pose
-        tilt = tilt_angle(pose)
+        d = self.mean_tip_distance()
+        tilt = tilt_angle(self._root.entity_pose)
         v = np.asarray(self._root.linear_velocity)
-        dist_xy = self.bucket_xy_distance()
+        dist_xy = self.root_xy_distance()
         height = float(self._body.entity_pose.p[2] + self._body.cmass_local_pose.p[2])
         reward = -d - float(np.clip(np.log(d + 1e-5), -10, 0)) - 0.2 * tilt
         stage = -20.0

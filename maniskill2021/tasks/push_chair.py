@@ -6,12 +6,12 @@ import math
 import numpy as np
 import sapien
 import torch
-from mani_skill.utils import sapien_utils
 from mani_skill.utils.registration import register_env
 
 from ..objects import ObjectModel
 from . import geometry as geo
-from .base import MS1BaseEnv, StaticTracker, tilt_angle
+from .base import tilt_angle
+from .mobile import FreeObjectEnv
 
 CHAIR_DENSITY = 200.0
 CHAIR_FRICTION = 0.1
@@ -24,36 +24,23 @@ SWIVEL_FRICTION, SWIVEL_DAMPING = (0.05, 0.15), (5.0, 15.0)
 CASTER_FRICTION, CASTER_DAMPING = (0.0, 0.1), (0.0, 0.5)
 SEAT_SUPPORT_IGNORE_BIT = 31
 SUCCESS_DIST, SUCCESS_TILT = 0.15, 0.05 * math.pi
-STATIC_MAX_V, STATIC_MAX_ANG_V = 0.1, 0.2
-CHAIR_SAMPLE_POINTS = 512
-MAX_DOF = 25
 
 
 def _has_shape(link, *name_parts: str) -> bool:
     return any(any(p in s.name for p in name_parts) for s in geo.render_shapes(link.entity))
 
 
-class PushChairEnv(MS1BaseEnv):
+class PushChairEnv(FreeObjectEnv):
     TASK = "PushChair"
-    N_ARMS = 2
+    MAX_DOF = 25
     CAMERA_MOUNT_HEIGHT = 2.0
     ROBOT_START_HEIGHT = 0.9
     SOLVER_ITERATIONS = 15
     OBJECT_FRICTION = CHAIR_FRICTION
     DENSE_REWARD_SCALE = 20.0
 
-    def _third_person_pose(self):
-        return sapien_utils.look_at([-2.5, -2.5, 3.0], [0.0, 0.0, 0.3])
-
     def _load_task_objects(self, model: ObjectModel) -> None:
-        loader = self.scene.create_urdf_loader()
-        loader.fix_root_link = False
-        loader.scale = model.scale
-        loader.set_density(CHAIR_DENSITY)
-        loader.set_material(CHAIR_FRICTION, CHAIR_FRICTION, 0.0)
-        loader.name = "chair"
-        self.chair = loader.load(str(model.urdf_path))
-        self._art = self.chair._objs[0]
+        self.chair = self._load_free_articulation(model, "chair", CHAIR_DENSITY, CHAIR_FRICTION)
         wheel_material = sapien.physx.PhysxMaterial(WHEEL_FRICTION, WHEEL_FRICTION, 0.0)
         seat = [l for l in self._art.links if _has_shape(l, "seat")]
         support = [l for l in self._art.links if _has_shape(l, "leg", "foot")]
@@ -64,19 +51,14 @@ class PushChairEnv(MS1BaseEnv):
                 if wheel:
                     shape.set_physical_material(wheel_material)
                 if tag:
-                    g = shape.get_collision_groups()
-                    g[2] |= 1 << SEAT_SUPPORT_IGNORE_BIT
-                    shape.set_collision_groups(g)
+                    geo.set_group2_bit(shape, SEAT_SUPPORT_IGNORE_BIT)
         builder = self.scene.create_actor_builder()
         builder.add_sphere_visual(radius=TARGET_RADIUS, material=sapien.render.RenderMaterial(base_color=TARGET_COLOR))
         builder.initial_pose = sapien.Pose()
         self.target_marker = builder.build_kinematic(name="target")
 
-    def _after_task_reconfigure(self):
-        self._root = self._art.links[0]
+    def _after_object_reconfigure(self):
         self._seat = next((l for l in self._art.links if _has_shape(l, "seat")), self._root)
-        rng = np.random.RandomState(0)
-        self._link_points = [(l, geo.sample_render_surface(l.entity, CHAIR_SAMPLE_POINTS // len(self._art.links) + 1, rng)) for l in self._art.links]
 
     def _initialize_task(self, rng):
         info = self._model.info
@@ -104,26 +86,17 @@ class PushChairEnv(MS1BaseEnv):
         xy = dist * np.array([math.cos(theta), math.sin(theta)])
         q = geo.quat_multiply(geo.quat_from_yaw(yaw_delta), stored_q)
         self._art.set_root_pose(sapien.Pose([xy[0], xy[1], position[2]], q))
-        self._art.set_qvel(np.zeros(self._art.dof, dtype=np.float32))
-        self._art.set_root_linear_velocity(np.zeros(3))
-        self._art.set_root_angular_velocity(np.zeros(3))
+        self._stop_object()
         self.init_chair_orientation = theta + perturb
         psi = self.init_chair_orientation + phi
         base_xy = xy + r_dist * np.array([math.cos(psi), math.sin(psi)])
-        self._static = StaticTracker(STATIC_MAX_V, STATIC_MAX_ANG_V)
         return base_xy, psi - math.pi + r_perturb
-
-    def _static_trackers(self):
-        return [(self._static, self._root.entity_pose)] if hasattr(self, "_static") else []
-
-    def chair_xy_distance(self) -> float:
-        return float(np.linalg.norm(self._root.entity_pose.p[:2]))
 
     def evaluate(self):
         pose = self._root.entity_pose
-        close = self.chair_xy_distance() < SUCCESS_DIST
+        close = self.root_xy_distance() < SUCCESS_DIST
         standing = tilt_angle(pose) < SUCCESS_TILT
-        static = self._static.is_static(pose, self._root.linear_velocity, self._root.angular_velocity, int(self.elapsed_steps[0]))
+        static = self.root_static()
         return {
             "chair_close_to_target": torch.tensor([close]),
             "chair_standing": torch.tensor([standing]),
@@ -131,23 +104,14 @@ class PushChairEnv(MS1BaseEnv):
             "success": torch.tensor([close and standing and static]),
         }
 
-    def _point_masks(self, xyz, seg_ids):
-        return self.robot_mask(seg_ids)[:, None]
-
-    def chair_points(self) -> np.ndarray:
-        return np.concatenate([geo.transform_points(l.entity_pose, p) for l, p in self._link_points])
-
     def _task_state(self):
-        return np.concatenate([geo.rigid_state(self._root), geo.pad(self._art.get_qpos(), MAX_DOF), geo.pad(self._art.get_qvel(), MAX_DOF)])
+        return self._object_state()
 
     def compute_dense_reward(self, obs, action, info):
-        tips = self.agent.finger_tips().reshape(-1, 3)
-        pts = self.chair_points()
-        d = float(np.mean([np.min(np.linalg.norm(pts - t, axis=1)) for t in tips]))
-        pose = self._root.entity_pose
-        tilt = tilt_angle(pose)
+        d = self.mean_tip_distance()
+        tilt = tilt_angle(self._root.entity_pose)
         v = np.asarray(self._root.linear_velocity)
-        dist_xy = self.chair_xy_distance()
+        dist_xy = self.root_xy_distance()
         reward = -d - float(np.clip(np.log(d + 1e-5), -10, 0)) - 0.2 * tilt
         stage = -10.0
         if tilt < 0.2 * math.pi and d < 0.1:
@@ -158,10 +122,7 @@ class PushChairEnv(MS1BaseEnv):
                 if np.linalg.norm(v) <= 0.1 and np.linalg.norm(self._root.angular_velocity) <= 0.2:
                     stage += 2.0
             else:
-                to_target = -pose.p[:2] / max(dist_xy, 1e-6)
-                speed = np.linalg.norm(v[:2])
-                cos_to = float(np.dot(v[:2], to_target) / max(speed, 1e-6))
-                reward += 2.0 * max(1.0 - math.exp(-(cos_to) * speed), -1.0) - 2.0 * dist_xy
+                reward += self.toward_target_term() - 2.0 * dist_xy
         if tilt >= 0.2 * math.pi:
             stage -= 5.0
         return torch.tensor([2.0 * (reward + stage)], dtype=torch.float32)

@@ -1,0 +1,240 @@
+"""MoveBucket perception and arm IK helpers: bucket, ball and platform estimates from the point cloud.
+
+All functions are pure numpy on world-frame point sets (already stripped of robot points) so they can be unit
+tested on synthetic clouds. Frames: "base frame" means x forward / y left of the mobile base, z = world height.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from .. import kinematics as kin
+from ..kinematics import _CHAIN_TF, _FLANGE_TF, _SHOULDER_TF, TIP_Z, _rot_z
+
+# 2021 task conventions, used only as priors / plausibility bounds.
+PLATFORM_TOP_Z = 0.1
+PLATFORM_HALF = 0.3
+BALL_RADIUS = 0.05
+
+ARM_LIMITS = np.array([[-2.8973, 2.8973], [-1.7628, 1.7628], [-2.8973, 2.8973], [-3.0718, -0.0698],
+                       [-2.8973, 2.8973], [-0.0175, 3.7525], [-2.8973, 2.8973]])
+
+
+def cyan_mask(rgb: np.ndarray) -> np.ndarray:
+    rgb = np.asarray(rgb)
+    return (rgb[:, 0] < 0.35) & (rgb[:, 1] > 0.6) & (rgb[:, 2] > 0.6)
+
+
+@dataclass
+class BucketEstimate:
+    center: np.ndarray  # world xy of the bucket axis
+    rim_z: float  # height of the top edge
+    half_width: float  # lateral half width (perpendicular to the view direction) at the grasp height
+    outer_half_width: float  # lateral half width of everything (rim, ears, handle)
+    grasp_z: float  # height at which the hands press
+    n_points: int
+    ball: Optional[np.ndarray]  # world xyz of the ball centre estimate, or None
+
+
+@dataclass
+class PlatformEstimate:
+    center: np.ndarray  # world xy
+    angle: float  # orientation of the box edges (mod pi/2)
+    extent: np.ndarray  # observed side lengths along its two edge axes
+    n_points: int
+    from_prior: bool  # True when the cloud did not show the platform and the convention was used
+
+
+def grasp_height(rim_z: float) -> float:
+    """Press as high as possible (the body then hangs below the press line like a pendulum, which keeps it
+    level), but under the ears and the lying handle, which sit from 1.5-4 cm below the rim upward."""
+    return float(np.clip(max(rim_z - 0.075, 0.5 * rim_z), 0.08, 0.3))
+
+
+def rim_height(z: np.ndarray) -> float:
+    """The top edge shows as a dense band of points (rim top faces and the inner wall seen from above)."""
+    z = np.asarray(z)
+    cand = z[(z > 0.14) & (z < 0.42)]
+    if len(cand) < 10:
+        return float(np.percentile(z, 90)) if len(z) else 0.25
+    hist, edges = np.histogram(cand, bins=np.arange(0.14, 0.425, 0.01))
+    k = int(np.argmax(hist))
+    band = cand[(cand >= edges[k] - 0.01) & (cand < edges[k + 1] + 0.01)]
+    return float(np.percentile(band, 90))
+
+
+def estimate_bucket(xyz: np.ndarray, rgb: np.ndarray, base_xy: np.ndarray, search_radius: float = 0.28) -> Optional[BucketEstimate]:
+    """Bucket from non-robot, non-floor points: the tall cluster (above the platform top) in the scene.
+
+    Centre = mid-point of the extremes of the wall band (which excludes handle and ears) along the view
+    direction and across it; both extremes of a symmetric body are visible (near outer wall, far inner wall).
+    """
+    xyz = np.asarray(xyz, dtype=np.float64)
+    cy = cyan_mask(rgb)
+    ball = xyz[cy].mean(axis=0) if cy.sum() >= 5 else None
+    tall = (xyz[:, 2] > PLATFORM_TOP_Z + 0.015) & ~cy
+    if tall.sum() < 20:
+        return None
+    seed = np.median(xyz[tall, :2], axis=0)
+    for _ in range(2):  # re-centre the seed once on the tall points near it
+        near_tall = tall & (np.linalg.norm(xyz[:, :2] - seed, axis=1) < search_radius)
+        if near_tall.sum() < 20:
+            return None
+        seed = np.median(xyz[near_tall, :2], axis=0)
+    near = (np.linalg.norm(xyz[:, :2] - seed, axis=1) < search_radius) & ~cy & (xyz[:, 2] > 0.005)
+    pts = xyz[near]
+    rim = rim_height(pts[:, 2])
+    u = seed - np.asarray(base_xy, dtype=np.float64)
+    u = u / max(np.linalg.norm(u), 1e-6)
+    v = np.array([-u[1], u[0]])
+    band = pts[(pts[:, 2] > 0.03) & (pts[:, 2] < rim - 0.07)]
+    if len(band) < 20:
+        band = pts[(pts[:, 2] > 0.03) & (pts[:, 2] < rim)]
+    if len(band) < 10:
+        return None
+    pu, pv = band[:, :2] @ u, band[:, :2] @ v
+    cu = 0.5 * (np.percentile(pu, 0.5) + np.percentile(pu, 99.5)) + 0.004  # far extreme is the inner wall
+    cv = 0.5 * (np.percentile(pv, 0.5) + np.percentile(pv, 99.5))
+    center = cu * u + cv * v
+    zc = grasp_height(rim)
+    half = lateral_half_width(pts, center, u, zc)
+    outer = float(np.percentile(np.abs((pts[:, :2] - center) @ v), 99.5))
+    return BucketEstimate(center=center, rim_z=rim, half_width=half, outer_half_width=outer, grasp_z=zc,
+                          n_points=int(near.sum()), ball=ball)
+
+
+def lateral_half_width(pts: np.ndarray, center: np.ndarray, u: np.ndarray, z: float, dz: float = 0.03,
+                       du: float = 0.035) -> float:
+    """Half width of the body across the view direction `u`, on the line through the centre at height z."""
+    pts = np.asarray(pts, dtype=np.float64)
+    v = np.array([-u[1], u[0]])
+    d = pts[:, :2] - center
+    pu, pv = d @ u, d @ v
+    band = np.abs(pts[:, 2] - z) < dz
+    line = band & (np.abs(pu) < du)
+    widths = []
+    for sgn in (1.0, -1.0):
+        side = line & (sgn * pv > 0.03)
+        if side.sum() >= 3:
+            widths.append(float(np.max(sgn * pv[side])))
+        else:
+            side = band & (sgn * pv > 0.03)
+            widths.append(float(np.max(sgn * pv[side])) if side.any() else np.nan)
+    w = np.array(widths)
+    if np.all(np.isnan(w)):
+        return 0.16
+    return float(np.clip(np.nanmean(w), 0.08, 0.3))
+
+
+def estimate_platform(xyz: np.ndarray, exclude_xy: Optional[np.ndarray] = None, exclude_r: float = 0.3,
+                      min_points: int = 60, viewer_xy: Optional[np.ndarray] = None) -> PlatformEstimate:
+    """The platform: the large horizontal patch at the platform-top height, away from the bucket.
+
+    Orientation from the minimum-area bounding rectangle of the patch; centre = its middle. When an edge
+    axis shows less than the known side length (part hidden, e.g. behind the bucket), the centre is put a half
+    side behind the edge nearer to the viewer (the camera sees its near edge). Falls back to the 2021
+    convention (origin).
+    """
+    xyz = np.asarray(xyz, dtype=np.float64)
+    top = np.abs(xyz[:, 2] - PLATFORM_TOP_Z) < 0.008
+    if exclude_xy is not None:
+        top &= np.linalg.norm(xyz[:, :2] - exclude_xy, axis=1) > exclude_r
+    p = xyz[top, :2]
+    if len(p) >= min_points:
+        # keep the biggest blob: drop points far from the median (other flat bits at z=0.1 are small)
+        med = np.median(p, axis=0)
+        p = p[np.linalg.norm(p - med, axis=1) < 0.7]
+    if len(p) < min_points:
+        return PlatformEstimate(np.zeros(2), 0.0, np.zeros(2), int(len(p)), True)
+    best = None
+    for ang in np.deg2rad(np.arange(0.0, 90.0, 2.0)):
+        c, s = math.cos(ang), math.sin(ang)
+        a, b = p @ np.array([c, s]), p @ np.array([-s, c])
+        lo = np.array([np.percentile(a, 0.5), np.percentile(b, 0.5)])
+        hi = np.array([np.percentile(a, 99.5), np.percentile(b, 99.5)])
+        area = np.prod(hi - lo)
+        if best is None or area < best[0]:
+            best = (area, ang, lo, hi, np.array([a.mean(), b.mean()]))
+    _, ang, lo, hi, mean = best
+    ext = hi - lo
+    mid = 0.5 * (lo + hi)
+    c, s = math.cos(ang), math.sin(ang)
+    if viewer_xy is not None:
+        view = np.array([np.dot(viewer_xy, [c, s]), np.dot(viewer_xy, [-s, c])])
+        for k in range(2):
+            if ext[k] < 2 * PLATFORM_HALF - 0.06:
+                near_lo = abs(view[k] - lo[k]) < abs(view[k] - hi[k])
+                mid[k] = lo[k] + PLATFORM_HALF if near_lo else hi[k] - PLATFORM_HALF
+    center = mid[0] * np.array([c, s]) + mid[1] * np.array([-s, c])
+    return PlatformEstimate(center, float(ang), ext, int(len(p)), False)
+
+
+# ---------------------------------------------------------------- arm kinematics (base frame)
+
+def _chain(base_tf: np.ndarray, q: np.ndarray, side: str):
+    """Joint frames (7 x 4x4) and the hand frame."""
+    frames = []
+    m = base_tf @ _SHOULDER_TF[side]
+    for i in range(7):
+        if i > 0:
+            m = m @ _CHAIN_TF[i - 1]
+        frames.append(m)
+        m = m @ _rot_z(q[i])
+    return frames, m @ _FLANGE_TF
+
+
+def tip_and_jacobian(base_tf: np.ndarray, q: np.ndarray, side: str):
+    """Tip centre, hand rotation, and the 6x7 geometric Jacobian (tip velocity, hand angular velocity)."""
+    frames, hand = _chain(base_tf, q, side)
+    tip = hand[:3, 3] + hand[:3, 2] * TIP_Z
+    jac = np.zeros((6, 7))
+    for i, f in enumerate(frames):
+        z, o = f[:3, 2], f[:3, 3]
+        jac[:3, i] = np.cross(z, tip - o)
+        jac[3:, i] = z
+    return tip, hand[:3, :3], jac
+
+
+def press_rotation(side: str, roll_sign: float) -> np.ndarray:
+    """Hand frame for pressing inward from the side: approach z across the base toward the middle,
+    finger opening y along the base x axis (horizontal), hand thickness x vertical."""
+    s = -1.0 if side == "right" else 1.0
+    zax = np.array([0.0, -s, 0.0])
+    yax = np.array([roll_sign, 0.0, 0.0])
+    xax = np.cross(yax, zax)
+    return np.stack([xax, yax, zax], axis=1)
+
+
+def solve_ik(side: str, height: float, target: np.ndarray, rot: np.ndarray, q_init: np.ndarray,
+             iters: int = 80, rot_weight: float = 0.5) -> tuple[np.ndarray, float, float]:
+    """Damped least-squares IK in the base frame (base at the origin, yaw 0, given lift height)."""
+    base_tf = kin.base_transform(0.0, 0.0, 0.0, height)
+    q = np.array(q_init, dtype=np.float64)
+    w = np.array([1, 1, 1, rot_weight, rot_weight, rot_weight])
+    pe = re = np.inf
+    for _ in range(iters):
+        tip, r, jac = tip_and_jacobian(base_tf, q, side)
+        e = np.concatenate([target - tip, kin.rotation_error(r, rot)])
+        pe, re = float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:]))
+        if pe < 1e-3 and re < 1e-2:
+            break
+        dq = kin.dls_joint_rates(jac, e, damping=0.05, weights=w)
+        n = np.linalg.norm(dq)
+        if n > 0.3:
+            dq *= 0.3 / n
+        q = np.clip(q + dq, ARM_LIMITS[:, 0] + 0.05, ARM_LIMITS[:, 1] - 0.05)
+    return q, pe, re
+
+
+def solve_press_ik(side: str, height: float, target: np.ndarray, q_init: np.ndarray, iters: int = 80):
+    """IK for the side-press pose, trying both hand rolls; returns the best (q, pos_err, rot_err)."""
+    best = None
+    for roll in (1.0, -1.0):
+        q, pe, re = solve_ik(side, height, target, press_rotation(side, roll), q_init, iters)
+        score = pe + 0.1 * re + 0.01 * float(np.linalg.norm(q - q_init))
+        if best is None or score < best[0]:
+            best = (score, q, pe, re)
+    return best[1], best[2], best[3]
