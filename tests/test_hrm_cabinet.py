@@ -1,0 +1,257 @@
+"""Fast unit tests of the cabinet HRM: perception on synthetic point sets and the grasp/pull sub-tasks."""
+import math
+
+import numpy as np
+import pytest
+
+from submission.hrm import cabinet as cab
+from submission.hrm import cabinet_perception as cp
+from submission.hrm.core import Plan
+from submission.layout import SINGLE_ARM_ACTION, SINGLE_ARM_AGENT
+
+
+def panel(x=-0.3, y=(-0.4, 0.4), z=(0.3, 0.8), n=40, rng=None, noise=0.0):
+    rng = rng or np.random.default_rng(0)
+    pts = np.column_stack([np.full(n * n, x), np.repeat(np.linspace(*y, n), n), np.tile(np.linspace(*z, n), n)])
+    return pts + noise * rng.standard_normal(pts.shape)
+
+
+def bar(center, length, axis, thickness=0.02, n=60):
+    c = np.asarray(center, dtype=float)
+    s = np.linspace(-length / 2, length / 2, n)
+    d = np.zeros(3)
+    d["yz".index(axis) + 1] = 1.0
+    ring = np.linspace(0, 2 * np.pi, 6, endpoint=False)
+    pts = []
+    for a in ring:
+        off = np.zeros(3)
+        off[0] = thickness / 2 * np.cos(a)
+        off[2 if axis == "y" else 1] = thickness / 2 * np.sin(a)
+        pts.append(c + s[:, None] * d + off)
+    pts = np.concatenate(pts)
+    return pts[pts[:, 0] <= c[0] + 1e-9]  # the camera sees the front half only
+
+
+def rotate_z(pts, yaw, about=(0.0, 0.0)):
+    c, s = math.cos(yaw), math.sin(yaw)
+    out = np.array(pts, dtype=float)
+    d = out[:, :2] - about
+    out[:, 0] = about[0] + c * d[:, 0] - s * d[:, 1]
+    out[:, 1] = about[1] + s * d[:, 0] + c * d[:, 1]
+    return out
+
+
+# ------------------------------------------------------------------------------------- perception
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.2, -0.3])
+def test_front_normal_points_to_robot(yaw):
+    face = rotate_z(panel(noise=0.001), yaw)
+    n = cp.front_normal(face, face[:5], np.array([-1.7, 0.8]))
+    expect = np.array([-math.cos(yaw), -math.sin(yaw), 0.0])
+    assert n @ expect > math.cos(math.radians(2))
+    assert abs(n[2]) < 1e-9
+
+
+def test_front_normal_ignores_a_drawer_tray_behind_the_front():
+    face = panel(x=-0.3, z=(0.3, 0.5))
+    tray = np.column_stack([np.linspace(-0.3, 0.1, 400), np.full(400, 0.35), np.full(400, 0.45)])
+    n = cp.front_normal(np.vstack([face, tray]), face[:3], np.array([-1.6, 0.5]))
+    assert n @ np.array([-1.0, 0, 0]) > 0.999
+
+
+def test_front_normal_falls_back_toward_robot_with_few_points():
+    n = cp.front_normal(np.zeros((3, 3)), np.array([[0.0, 0.0, 0.5]]), np.array([-1.0, 0.0]))
+    assert np.allclose(n, [-1, 0, 0])
+
+
+@pytest.mark.parametrize("axis, vertical", [("y", False), ("z", True)])
+def test_handle_orientation_and_centre(axis, vertical):
+    pts = bar([-0.35, 0.1, 0.6], 0.15, axis)
+    est = cp.estimate_handle(pts, np.array([-1.0, 0.0, 0.0]))
+    assert est.vertical is vertical
+    assert np.allclose(est.center[1:], [0.1, 0.6], atol=0.01)
+    assert est.center[0] == pytest.approx(-0.36, abs=0.002)  # the outer surface
+    assert max(est.extent_t, est.extent_z) == pytest.approx(0.15, abs=0.02)
+
+
+def test_knob_counts_as_not_vertical():
+    rng = np.random.default_rng(1)
+    ang = rng.uniform(0, 2 * np.pi, 80)
+    r = 0.02 * np.sqrt(rng.uniform(0, 1, 80))
+    pts = np.column_stack([np.full(80, -0.34), 0.2 + r * np.cos(ang), 0.5 + r * np.sin(ang)])
+    est = cp.estimate_handle(pts, np.array([-1.0, 0.0, 0.0]))
+    assert not est.vertical and est.extent_t == pytest.approx(est.extent_z, rel=0.4)
+
+
+@pytest.mark.parametrize("vertical", [False, True])
+def test_grasp_rotation_approach_and_opening(vertical):
+    n = np.array([-math.cos(0.2), -math.sin(0.2), 0.0])
+    t = cp.lateral_axis(n)
+    opening = t if vertical else cp.UP
+    ref = np.eye(3)
+    rot = cp.grasp_rotation(n, opening, reference=ref)
+    assert np.allclose(rot @ rot.T, np.eye(3), atol=1e-9) and np.linalg.det(rot) == pytest.approx(1.0)
+    assert np.allclose(rot[:, 2], -n)
+    assert abs(rot[:, 1] @ opening) == pytest.approx(1.0)
+    other = cp.grasp_rotation(n, opening, reference=-ref)
+    assert np.allclose(other[:, 1], -rot[:, 1])  # the symmetric grasp closer to the reference
+
+
+@pytest.mark.parametrize("hinge_left", [True, False])
+def test_door_hinge_is_the_edge_far_from_the_handle(hinge_left):
+    leaf = panel(x=-0.3, y=(-0.25, 0.25))
+    handle_y = -0.2 if hinge_left else 0.2
+    n = np.array([-1.0, 0.0, 0.0])
+    door = cp.estimate_door(leaf, np.array([-0.33, handle_y, 0.5]), n)
+    hinge_y = 0.25 if hinge_left else -0.25
+    assert door.hinge[1] == pytest.approx(hinge_y, abs=0.01)
+    assert door.hinge[0] == pytest.approx(-0.28, abs=0.005)  # behind the outer face
+    assert door.width == pytest.approx(0.5, abs=0.02)
+    t = cp.lateral_axis(n)
+    assert np.sign((door.hinge - door.free_edge) @ t[:2]) == door.hinge_sign
+
+
+@pytest.mark.parametrize("angle", [0.0, 0.4, 0.9, 1.4])
+def test_door_angle_from_leaf_points(angle):
+    hinge = np.array([-0.28, 0.25])
+    leaf = panel(x=-0.3, y=(-0.25, 0.25))
+    # a left-hinged leaf swings clockwise (seen from above) to open toward -x
+    opened = rotate_z(leaf, -angle, about=hinge)
+    n = np.array([-1.0, 0.0, 0.0])
+    # t = up x n = -y here, so a hinge on +y is on the -t side
+    door = cp.DoorEstimate(hinge, -1.0, 0.5, np.array([-0.28, -0.25]), (0.3, 0.8))
+    est = cp.door_angle(opened, np.zeros((0, 3)), door, n)
+    assert est == pytest.approx(angle, abs=0.06)
+
+
+# -------------------------------------------------------------------------------------- sub-tasks
+
+
+class FakeObs:
+    """Just enough of `Observation` for the plans: an agent vector, masks and points."""
+
+    def __init__(self, agent, xyz, seg):
+        from submission.observation import Observation
+
+        self._o = Observation.__new__(Observation)
+        o = self._o
+        o.task, o.layout = "OpenCabinetDrawer", SINGLE_ARM_AGENT
+        o.agent = np.asarray(agent, dtype=np.float64)
+        o.xyz, o.rgb, o.seg = xyz.astype(np.float32), np.zeros_like(xyz, dtype=np.float32), seg
+        o.mask_names, o._hands = ("handle", "target_link", "robot"), {}
+
+    def get(self):
+        return self._o
+
+
+def make_obs(base=(-1.6, 0.8), yaw=0.0, height=0.0, q=(0, 0, 0, -1.5, 0, 3, 0.78), fingers=(0.04, 0.04),
+             handle_axis="y", handle_center=(-0.33, 0.0, 0.6)):
+    agent = np.zeros(38)
+    L = SINGLE_ARM_AGENT
+    agent[L.base_xy] = base
+    agent[L.base_yaw] = yaw
+    agent[L.height] = height
+    agent[L.arm_qpos("right")] = q
+    agent[L.finger_qpos("right")] = fingers
+    from submission import kinematics as kin
+
+    hand = kin.agent_hand_pose(agent, L)
+    tip = kin.tip_center(hand)
+    agent[L.tips("right")] = np.r_[tip, tip]
+    face = panel(x=-0.3, y=(-0.35, 0.35), z=(0.45, 0.75), n=30)
+    handle = bar(handle_center, 0.15, handle_axis)
+    xyz = np.vstack([face, handle])
+    seg = np.zeros((len(xyz), 3), dtype=bool)
+    seg[:, 1] = True
+    seg[len(face):, 0] = True
+    return FakeObs(agent, xyz, seg).get()
+
+
+def test_perceive_freezes_grasp_geometry():
+    mem = {}
+    assert cab.perceive(make_obs(), mem)
+    assert np.allclose(mem["n"], [-1, 0, 0], atol=1e-3)
+    assert not mem["handle"].vertical
+    assert mem["grasp"][0] == pytest.approx(-0.34 + cab.grasp_depth(mem["handle"]), abs=0.003)
+    assert 0.0 < cab.grasp_depth(mem["handle"]) < 0.006  # a 2 cm bar: pads centred on it
+    assert np.allclose(mem["rot"][:, 2], [1, 0, 0], atol=1e-3)
+    assert abs(mem["rot"][2, 1]) == pytest.approx(1.0, abs=1e-3)  # fingers open vertically
+    assert mem["yaw_t"] == pytest.approx(0.0, abs=1e-3)
+    # base target puts the handle at the comfortable reach
+    assert np.allclose(mem["base_xy"], mem["grasp"][:2] - cab.REACH[:2], atol=1e-6)
+    assert mem["lift"] == pytest.approx(mem["grasp"][2] - cab.SHOULDER_Z, abs=1e-6)
+
+
+def test_perceive_vertical_handle_opens_fingers_laterally():
+    mem = {}
+    assert cab.perceive(make_obs(handle_axis="z"), mem)
+    assert mem["handle"].vertical and abs(mem["rot"][1, 1]) == pytest.approx(1.0, abs=1e-3)
+
+
+def test_low_handle_clips_the_lift_at_zero():
+    mem = {}
+    cab.perceive(make_obs(handle_center=(-0.33, 0.0, 0.2)), mem)
+    assert mem["lift"] == 0.0
+
+
+def test_drawer_plan_approaches_then_creeps_when_handle_hidden():
+    plan = cab.make_drawer_plan()
+    a = plan.act(make_obs())
+    assert a.shape == (13,) and np.all(np.abs(a) <= 1)
+    assert a[SINGLE_ARM_ACTION.base_forward] > 0.5  # far from the handle: drive forward
+    assert plan.subtasks[0].phase == "approach"
+    hidden = make_obs()
+    hidden.seg[:, 0] = False
+    plan2 = cab.make_drawer_plan()
+    a2 = plan2.act(hidden)
+    assert plan2.subtasks[0].phase == "perceive" and a2[SINGLE_ARM_ACTION.base_forward] > 0
+
+
+def test_close_on_nothing_triggers_a_retry_at_another_depth():
+    task = cab.DrawerOpen()
+    plan = Plan([task], SINGLE_ARM_ACTION)
+    plan.act(make_obs())
+    task.goto("close")
+    task.hold_target = np.zeros(3)
+    for _ in range(7):
+        a = plan.act(make_obs(fingers=(0.0005, 0.0005)))
+    assert task.phase == "backoff" and task.retries == 1 and task.extra_depth == cab.RETRY_DEPTHS[1] != 0
+    assert np.all(a[SINGLE_ARM_ACTION.fingers("right")] > 0)  # fingers open again
+
+
+def test_retries_are_bounded_and_recorded():
+    task = cab.DrawerOpen()
+    plan = Plan([task], SINGLE_ARM_ACTION)
+    plan.act(make_obs())
+    from submission.hrm.core import Context
+
+    ctx = Context(make_obs(), SINGLE_ARM_ACTION, plan.memory, 0)
+    for _ in range(task.MAX_RETRIES + 1):
+        task.retry(ctx, "test")
+    assert task.failure and "gave up" in task.failure and task.phase == "hold"
+
+
+def test_door_plan_estimates_hinge_and_swing_sign():
+    plan = cab.make_door_plan()
+    plan.act(make_obs(handle_axis="z", handle_center=(-0.33, -0.3, 0.6)))
+    m = plan.memory
+    # handle near -y edge -> hinge on +y; the free edge (-y) swings toward -x: clockwise, sign -1
+    assert m["door"].hinge[1] > 0.3 and m["door_sign"] == -1.0
+    plan = cab.make_door_plan()
+    plan.act(make_obs(handle_axis="z", handle_center=(-0.33, 0.3, 0.6)))
+    assert plan.memory["door"].hinge[1] < -0.3 and plan.memory["door_sign"] == 1.0
+
+
+def test_factories_return_fresh_plans():
+    assert cab.make_drawer_plan() is not cab.make_drawer_plan()
+    assert isinstance(cab.make_door_plan(), Plan)
+
+
+def test_grasp_depth_centres_pads_on_thin_bars_and_pinches_knob_rims():
+    thin_bar = cp.HandleEstimate(np.zeros(3), 0.0, 0.15, 0.01, False, 30)
+    thick_bar = cp.HandleEstimate(np.zeros(3), 0.0, 0.025, 0.2, True, 30)
+    knob = cp.HandleEstimate(np.zeros(3), 0.0, 0.04, 0.038, False, 30)
+    assert cab.grasp_depth(thin_bar) < 0  # tip in front of the outer surface so the pads cover the bar
+    assert 0 < cab.grasp_depth(thick_bar) <= 0.008
+    assert cab.grasp_depth(knob) == 0.0
