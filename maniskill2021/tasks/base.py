@@ -57,6 +57,15 @@ def add_2021_lights(scene) -> None:
         scene.add_directional_light(list(direction), list(color))
 
 
+def load_articulation(loader, urdf_path, name: str, initial_pose: sapien.Pose = sapien.Pose()):
+    """Load a one-articulation URDF with an explicit initial pose (every task places its objects per episode)."""
+    builders = loader.parse(str(urdf_path))["articulation_builders"]
+    if len(builders) != 1:
+        raise ValueError(f"{urdf_path} must describe exactly one articulation, found {len(builders)}")
+    builders[0].initial_pose = initial_pose
+    return builders[0].build(name=name)
+
+
 @dataclass
 class StaticTracker:
     """2021 `check_actor_static`: velocities at the first step, finite differences of the pose afterwards."""
@@ -117,6 +126,8 @@ class MS1BaseEnv(BaseEnv):
         self._level_rng = np.random.RandomState(0)
         self._level_source = np.random.RandomState()
         self.level: int | None = None
+        # CUDA rendering where there is a CUDA device, else SAPIEN's CPU device (lavapipe), without a warning
+        kwargs.setdefault("render_backend", "gpu" if torch.cuda.is_available() else "cpu")
         super().__init__(*args, robot_uids=agent_class(self.N_ARMS, simplified_robot_visuals),
                          obs_mode=MS3_OBS_MODE[obs_mode], reward_mode=reward_mode, sim_backend="physx_cpu", **kwargs)
 

@@ -10,7 +10,7 @@ from mani_skill.utils.registration import register_env
 
 from ..objects import ObjectModel
 from . import geometry as geo
-from .base import MS1BaseEnv, StaticTracker
+from .base import MS1BaseEnv, StaticTracker, load_articulation
 
 CABINET_FRICTION = 1.0
 OPEN_EXTENT = 0.9
@@ -45,7 +45,7 @@ class OpenCabinetEnv(MS1BaseEnv):
         loader.scale = model.scale
         loader.set_material(CABINET_FRICTION, CABINET_FRICTION, 0.0)
         loader.name = "cabinet"
-        self.cabinet = loader.load(str(model.urdf_path))
+        self.cabinet = load_articulation(loader, model.urdf_path, "cabinet")
         self._cab = self.cabinet._objs[0]
         self._candidates = self._target_candidates()
         if not self._candidates:

@@ -8,7 +8,7 @@ from mani_skill.utils import sapien_utils
 
 from ..objects import ObjectModel
 from . import geometry as geo
-from .base import MS1BaseEnv, StaticTracker
+from .base import MS1BaseEnv, StaticTracker, load_articulation
 
 STATIC_MAX_V, STATIC_MAX_ANG_V = 0.1, 0.2
 OBJECT_SAMPLE_POINTS = 512
@@ -30,7 +30,7 @@ class FreeObjectEnv(MS1BaseEnv):
         loader.set_material(friction, friction, 0.0)
         loader.load_multiple_collisions_from_file = multiple_collisions
         loader.name = name
-        art = loader.load(str(model.urdf_path))
+        art = load_articulation(loader, model.urdf_path, name)
         self._art = art._objs[0]
         return art
 
