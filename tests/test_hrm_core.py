@@ -124,3 +124,12 @@ def test_observation_views_and_errors():
     del bad["pointcloud"]["seg"]
     with pytest.raises(ValueError, match="seg"):
         Observation(bad, "OpenCabinetDrawer-v0")
+
+
+def test_observation_drops_nan_points_with_their_colours_and_masks():
+    obs = fake_obs(n=10)
+    obs["pointcloud"]["xyz"][3] = np.nan
+    obs["pointcloud"]["seg"][:, 2] = True
+    o = Observation(obs, "OpenCabinetDrawer-v0")
+    assert len(o.xyz) == len(o.rgb) == len(o.seg) == 9 and np.isfinite(o.xyz).all()
+    assert o.points("robot").shape == (9, 3)
