@@ -1,13 +1,12 @@
 #!/usr/bin/env python
-"""HRM decision time per step (UserPolicy.act only, not the env), one episode per task per level.
+"""HRM decision time per step (UserPolicy.act only, not the env): one episode per task and level.
 
-    python benchmarks/hrm_decision_time.py [--levels 1000 1001] [--policy hrm]
+    python benchmarks/hrm_decision_time.py [--levels 1000 2000] [--policy hrm]
 """
 from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -25,30 +24,21 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
 
     import maniskill2021
+    from maniskill2021.evaluation import SPLIT_LEVEL_BASE, run_episode
     from submission import UserPolicy
 
-    rows = []
+    print("| task | level | steps | median ms | p90 ms | max ms |\n|---|---|---|---|---|---|")
+    medians = []
     for env_id in args.tasks:
         policy = UserPolicy(env_id, policy=args.policy)
-        times = []
         for level in args.levels:
-            split = "train" if level < 2000 else "test"
+            split = "test" if level >= SPLIT_LEVEL_BASE["test"] else "train"
             env = maniskill2021.make(env_id, obs_mode="pointcloud", split=split)
-            policy.reset()
-            obs, _ = env.reset(seed=level)
-            done = False
-            while not done:
-                t = time.perf_counter()
-                action = policy.act(obs)
-                times.append((time.perf_counter() - t) * 1000)
-                obs, _, term, trunc, _ = env.step(action)
-                done = term or trunc
+            r = run_episode(env, policy, env_id, split, level)
             env.close()
-        rows.append((env_id, len(times), np.median(times), np.percentile(times, 90), np.max(times)))
-    print("| task | steps | median ms | p90 ms | max ms |\n|---|---|---|---|---|")
-    for r in rows:
-        print(f"| {r[0]} | {r[1]} | {r[2]:.2f} | {r[3]:.2f} | {r[4]:.2f} |")
-    print(f"\npolicy {args.policy}, levels {args.levels}; acceptance: median <= 5 ms")
+            medians.append(r.decision_ms_median)
+            print(f"| {env_id} | {level} | {r.steps} | {r.decision_ms_median:.2f} | {r.decision_ms_p90:.2f} | {r.decision_ms_max:.2f} |")
+    print(f"\npolicy {args.policy}; worst per-episode median {max(medians):.2f} ms (acceptance: median <= 5 ms)")
     return 0
 
 

@@ -91,3 +91,33 @@ class Timer:
 
     def __call__(self) -> float:
         return time.time() - self.start
+
+
+def fit(net, opt, train_loss_fn, val_loss_fn, iters: int, eval_every: int, desc: str, sched=None, clip: float = 1.0):
+    """The loop both trainers share: step, clip, evaluate every `eval_every`, keep the best state.
+
+    `train_loss_fn()` returns the loss of a fresh training batch; `val_loss_fn()` the validation loss or None.
+    Returns (history, best score, best state dict); the score is the validation loss, or the training loss
+    when there is no validation set.
+    """
+    from tqdm import trange
+
+    history, best, best_state, timer = [], float("inf"), None, Timer()
+    for it in trange(1, iters + 1, desc=desc):
+        net.train()
+        loss = train_loss_fn()
+        opt.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(net.parameters(), clip)
+        opt.step()
+        if sched is not None:
+            sched.step()
+        if it % eval_every == 0 or it == iters:
+            net.eval()
+            with torch.no_grad():
+                val = val_loss_fn()
+            history.append({"iter": it, "train_loss": float(loss), "val_loss": val, "seconds": timer()})
+            score = val if val is not None else float(loss)
+            if score < best:
+                best, best_state = score, {k: v.detach().cpu().clone() for k, v in net.state_dict().items()}
+    return history, best, best_state

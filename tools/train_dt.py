@@ -17,7 +17,7 @@ sys.path.insert(0, str(ROOT / "tools"))
 import numpy as np
 import torch
 
-from _training import Timer, device_of, load_samples, save_curve, split_episodes, write_history
+from _training import device_of, fit, load_samples, save_curve, split_episodes, write_history
 
 
 @dataclass
@@ -73,34 +73,26 @@ def train(args: TrainDTArgs) -> dict:
     opt = torch.optim.AdamW(net.parameters(), lr=args.lr)
     rng = np.random.RandomState(args.seed)
     args.run_dir.mkdir(parents=True, exist_ok=True)
-    history, best, best_state, timer = [], float("inf"), None, Timer()
-    from tqdm import trange
 
     def seq_batch(w):
         xs, target = data.batch(w.reshape(-1))
         b = len(w)
         return [x.reshape(b, args.context, *x.shape[1:]).to(device) for x in xs], target.reshape(b, args.context, -1).to(device)
 
-    for it in trange(1, args.iters + 1, desc="train_dt"):
-        net.train()
+    def train_loss():
         xs, target = seq_batch(tw[rng.choice(len(tw), args.batch)])
-        loss = action_loss(net(*xs), target, args.beta)
-        opt.zero_grad()
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
-        opt.step()
-        if it % args.eval_every == 0 or it == args.iters:
-            val = None
-            if len(vw):
-                net.eval()
-                with torch.no_grad():
-                    vals = [float(action_loss(net(*seq_batch(vw[s:s + 8])[0]), seq_batch(vw[s:s + 8])[1], args.beta)) * len(vw[s:s + 8])
-                            for s in range(0, len(vw), 8)]
-                val = sum(vals) / len(vw)
-            history.append({"iter": it, "train_loss": float(loss), "val_loss": val, "seconds": timer()})
-            score = val if val is not None else float(loss)
-            if score < best:
-                best, best_state = score, {k: v.detach().cpu().clone() for k, v in net.state_dict().items()}
+        return action_loss(net(*xs), target, args.beta)
+
+    def val_loss():
+        if not len(vw):
+            return None
+        total = 0.0
+        for s in range(0, len(vw), 8):
+            xs, target = seq_batch(vw[s:s + 8])
+            total += float(action_loss(net(*xs), target, args.beta)) * len(xs[0])
+        return total / len(vw)
+
+    history, best, best_state = fit(net, opt, train_loss, val_loss, args.iters, args.eval_every, "train_dt")
     net.load_state_dict(best_state)
     save_curve(history, args.run_dir / "loss.png", f"DT {data.env_id}")
     write_history(history, args.run_dir / "history.jsonl")

@@ -17,7 +17,7 @@ sys.path.insert(0, str(ROOT / "tools"))
 import numpy as np
 import torch
 
-from _training import Timer, device_of, load_samples, save_curve, split_episodes, write_history
+from _training import device_of, fit, load_samples, save_curve, split_episodes, write_history
 
 
 @dataclass
@@ -62,24 +62,13 @@ def train(args: TrainILArgs) -> dict:
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, args.iters)
     rng = np.random.RandomState(args.seed)
     args.run_dir.mkdir(parents=True, exist_ok=True)
-    history, best, best_state, timer = [], float("inf"), None, Timer()
-    from tqdm import trange
 
-    for it in trange(1, args.iters + 1, desc="train_il"):
-        net.train()
+    def train_loss():
         xs, target = data.batch(rng.choice(train_idx, args.batch))
-        loss = action_loss(net(*[x.to(device) for x in xs]), target.to(device), args.beta)
-        opt.zero_grad()
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
-        opt.step()
-        sched.step()
-        if it % args.eval_every == 0 or it == args.iters:
-            val = evaluate(net, data, val_idx, args, device) if len(val_idx) else None
-            history.append({"iter": it, "train_loss": float(loss), "val_loss": val, "seconds": timer()})
-            score = val if val is not None else float(loss)
-            if score < best:
-                best, best_state = score, {k: v.detach().cpu().clone() for k, v in net.state_dict().items()}
+        return action_loss(net(*[x.to(device) for x in xs]), target.to(device), args.beta)
+
+    history, best, best_state = fit(net, opt, train_loss, lambda: evaluate(net, data, val_idx, args, device) if len(val_idx) else None,
+                                    args.iters, args.eval_every, "train_il", sched)
     net.load_state_dict(best_state)
     save_curve(history, args.run_dir / "loss.png", f"IL {data.env_id}")
     write_history(history, args.run_dir / "history.jsonl")
@@ -91,11 +80,9 @@ def train(args: TrainILArgs) -> dict:
     return entry
 
 
-@torch.no_grad()
 def evaluate(net, data, idx, args, device) -> float:
     from submission.learned.networks import action_loss
 
-    net.eval()
     losses = []
     for start in range(0, len(idx), 64):
         xs, target = data.batch(idx[start:start + 64])

@@ -20,6 +20,8 @@ class EpisodeResult:
     steps: int = 0
     seconds: float = 0.0
     decision_ms_median: Optional[float] = None
+    decision_ms_p90: Optional[float] = None
+    decision_ms_max: Optional[float] = None
     eval_info: dict = field(default_factory=dict)
     subtask: Optional[str] = None
     failure: Optional[str] = None
@@ -62,5 +64,8 @@ def run_episode(env, policy, env_id: str, split: str, level: int, max_steps: Opt
     if isinstance(status, dict):
         result.subtask, result.failure = status.get("subtask"), status.get("failure")
     result.seconds = time.perf_counter() - start
-    result.decision_ms_median = float(np.median(decide)) if decide else None
+    if decide:
+        result.decision_ms_median = float(np.median(decide))
+        result.decision_ms_p90 = float(np.percentile(decide, 90))
+        result.decision_ms_max = float(np.max(decide))
     return result
