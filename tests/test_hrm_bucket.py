@@ -195,3 +195,31 @@ def test_carry_drives_bucket_toward_platform():
 def test_wrap():
     assert abs(B.wrap(3 * math.pi) - math.pi) < 1e-9 or abs(B.wrap(3 * math.pi) + math.pi) < 1e-9
     assert abs(B.wrap(0.5) - 0.5) < 1e-12
+
+
+def test_idle_records_why_a_lying_bucket_failed():
+    # a bucket of rim height 0.25 lying on its side on the platform: its top is far above the upright rim
+    rng = np.random.default_rng(3)
+    n = 2000
+    a = rng.uniform(-math.pi, math.pi, n)
+    lying = np.stack([rng.uniform(-0.12, 0.13, n), 0.15 * np.cos(a), 0.28 + 0.15 * np.sin(a)], 1)
+    ball = ball_cloud([0.0, 0.0, 0.16])
+    xyz = np.concatenate([lying, ball])
+    rgb = np.concatenate([np.tile([0.2, 0.4, 0.75], (n, 1)), np.tile([0.0, 1.0, 1.0], (len(ball), 1))])
+    obs = make_obs(base_xy=(0.9, 0.0), yaw=math.pi)
+    obs["pointcloud"] = {"xyz": xyz.astype(np.float32), "rgb": rgb.astype(np.float32), "seg": np.zeros((len(xyz), 1), bool)}
+    mem = {"bucket": P.BucketEstimate(np.array([0.8, 0.0]), 0.25, 0.15, 0.2, 0.175, 100, None), "platform_xy": np.zeros(2)}
+    idle = B.Idle()
+    ctx = _ctx(obs, mem)
+    for _ in range(26):
+        assert idle(ctx) is not None
+    assert idle.failure is not None and "lying" in idle.failure
+
+
+def test_idle_reports_the_earlier_failure():
+    mem = {"failed": "Lift: hands closed on nothing (gap 0.100 m)"}
+    idle = B.Idle()
+    ctx = _ctx(make_obs(), mem)
+    for _ in range(26):
+        idle(ctx)
+    assert idle.failure == mem["failed"]

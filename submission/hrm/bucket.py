@@ -21,7 +21,7 @@ import numpy as np
 
 from ..layout import ARM_JOINT_SPEED, BASE_LINEAR_SPEED, BASE_YAW_RATE, DUAL_ARM_ACTION, HEIGHT_SPEED
 from .core import Call, Plan, SubTask
-from .bucket_perception import (PLATFORM_TOP_Z, estimate_bucket, estimate_platform, solve_press_ik, tip_and_jacobian)
+from .bucket_perception import (PLATFORM_TOP_Z, cyan_mask, estimate_bucket, estimate_platform, solve_press_ik, tip_and_jacobian)
 from .. import kinematics as kin
 
 LAYOUT = DUAL_ARM_ACTION
@@ -306,8 +306,40 @@ class Idle(BucketStep):
         super().__init__("Idle")
 
     def act(self, ctx):
-        a = ctx.zeros(1.0)
-        return a
+        # a success ends the episode 10 static steps after it starts; still running 25 steps in: record why (once)
+        if self.steps == 25 and self.failure is None:
+            self.failure = self.diagnose(ctx)
+        return ctx.zeros(1.0)
+
+    @staticmethod
+    def diagnose(ctx) -> str:
+        """One subsampled look at the cloud after the release: where are the ball and the bucket top."""
+        mem, obs = ctx.memory, ctx.obs
+        if mem.get("failed"):
+            return mem["failed"]
+        if "bucket" not in mem:
+            return "no bucket estimate"
+        why = []
+        xyz, rgb = obs.scene_colors(0.005)
+        xyz, rgb = xyz[::2], rgb[::2]
+        cy = cyan_mask(rgb)
+        if cy.sum() >= 5:
+            ball = xyz[cy].mean(axis=0)
+            if ball[2] < PLATFORM_TOP_Z + 0.03:
+                why.append(f"ball out of the bucket (ball centre z {ball[2]:.2f} m)")
+            elif np.linalg.norm(ball[:2] - mem["platform_xy"]) > 0.3:
+                why.append("bucket not over the platform")
+        near = (np.linalg.norm(xyz[:, :2] - mem["platform_xy"], axis=1) < 0.45) & (xyz[:, 2] > PLATFORM_TOP_Z + 0.01) & ~cy
+        expected = mem["bucket"].rim_z + PLATFORM_TOP_Z
+        if near.sum() >= 20:
+            top = float(np.percentile(xyz[near, 2], 99))
+            if abs(top - expected) > 0.05:
+                why.append(f"bucket tilted or lying (top at {top:.2f} m, upright {expected:.2f} m)")
+        else:
+            why.append("no bucket points over the platform")
+        if "carry_timeout" in mem:
+            why.append(f"carry timed out {mem['carry_timeout']:.2f} m from the target")
+        return "not a success after the release: " + ("; ".join(why) if why else "unknown (bucket not static?)")
 
 
 def make_plan() -> Plan:
