@@ -17,7 +17,7 @@ objects: $(SETUP_STAMP)
 	$(PY) tools/make_objects.py
 
 # The main job: score the shipped UserPolicy on train and test objects of all four tasks (leaderboard layout).
-EVAL_EPISODES ?= 10
+EVAL_EPISODES ?= 20
 EVAL_WORKERS ?= 2
 eval: $(SETUP_STAMP)
 	@mkdir -p $(XDG_RUNTIME_DIR)
