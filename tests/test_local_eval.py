@@ -99,3 +99,11 @@ def test_2021_command_line_writes_the_2021_csv(tmp_path, monkeypatch):
     with open(result) as f:
         rows = list(csv.reader(f))
     assert rows[0][0] == "env" and "success" in rows[0] and rows[1][0] == "MoveBucket-v0"
+
+
+def test_video_is_written_per_episode(tmp_path):
+    out = tmp_path / "run"
+    assert local_eval.main(["--policy", "random", "--tasks", "PushChair-v0", "--splits", "test", "--episodes", "1",
+                            "--max-steps", "3", "--video", "--out", str(out)]) == 0
+    video = out / "videos" / "PushChair-v0_test_2000.mp4"
+    assert video.exists() and video.stat().st_size > 1000
