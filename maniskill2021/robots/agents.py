@@ -29,7 +29,6 @@ class MobilePanda2021(BaseAgent):
     n_arms = 1
     simplified_visuals = True
     fix_root_link = True
-    load_multiple_collisions = False
 
     def __init__(self, *args, **kwargs):
         self.urdf_path = str(patched_urdf(self.n_arms, self.simplified_visuals))

@@ -72,7 +72,7 @@ class MS1Wrapper(gym.Wrapper):
 
     def step(self, action):
         a = validate_action(action, self.action_dim)
-        _, reward, _, _, raw_info = self.env.step(a)
+        obs, reward, _, _, raw_info = self.env.step(a)  # the raw terminated flag is instantaneous; ours latches
         self._steps += 1
         base = self.env.unwrapped
         flags = {k: bool(_scalar(v)) for k, v in raw_info.items() if k not in ("elapsed_steps", "reconfigure")}
@@ -83,4 +83,4 @@ class MS1Wrapper(gym.Wrapper):
         truncated = self._steps >= self.max_episode_steps and not terminated
         info = {"eval_info": eval_info, "raw_flags": flags, "elapsed_steps": self._steps,
                 "TimeLimit.truncated": truncated, "level": base.level, "model_id": base._model.model_id}
-        return base._last_obs, float(_scalar(reward)), terminated, truncated, info
+        return obs, float(_scalar(reward)), terminated, truncated, info
