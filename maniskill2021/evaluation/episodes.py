@@ -62,7 +62,9 @@ def run_episode(env, policy, env_id: str, split: str, level: int, max_steps: Opt
         result.traceback = traceback.format_exc()
     status = getattr(policy, "status", None)
     if isinstance(status, dict):
-        result.subtask, result.failure = status.get("subtask"), status.get("failure")
+        result.subtask = status.get("subtask")
+        # a policy may note a suspected problem that the episode then recovers from: only failures explain
+        result.failure = None if result.success else status.get("failure")
     result.seconds = time.perf_counter() - start
     if decide:
         result.decision_ms_median = float(np.median(decide))
