@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -53,8 +54,16 @@ print("VERIFY " + json.dumps(report))
 '''
 
 
+def torch_version(root: Path = ROOT) -> str:
+    """The torch pin lives in scripts/setup.sh (torch is installed before requirements.txt)."""
+    match = re.search(r'^TORCH_VERSION="([^"]+)"', (root / "scripts" / "setup.sh").read_text(), re.M)
+    if not match:
+        raise RuntimeError("scripts/setup.sh defines no TORCH_VERSION")
+    return match.group(1)
+
+
 def environment_yml(requirements: list[str]) -> str:
-    pins = "\n".join(f"      - {r}" for r in ["torch==2.13.0"] + requirements)
+    pins = "\n".join(f"      - {r}" for r in [f"torch=={torch_version()}"] + requirements)
     return ("name: ms2021-submission\nchannels:\n  - defaults\ndependencies:\n  - python=3.11\n  - pip\n"
             f"  - pip:\n{pins}\n")
 

@@ -6,6 +6,7 @@ import math
 import numpy as np
 import sapien
 import torch
+from mani_skill.utils import sapien_utils
 from mani_skill.utils.registration import register_env
 
 from ..objects import ObjectModel
@@ -35,8 +36,6 @@ class OpenCabinetEnv(MS1BaseEnv):
     DENSE_REWARD_SCALE = 10.0
 
     def _third_person_pose(self):
-        from mani_skill.utils import sapien_utils
-
         return sapien_utils.look_at([-2.5, -0.9, 1.6], [-0.7, 0.35, 0.45])
 
     def _load_task_objects(self, model: ObjectModel) -> None:

@@ -49,7 +49,8 @@ class MS1Wrapper(gym.Wrapper):
         self.success_steps = success_steps
         self._counters: dict[str, int] = {}
         self._steps = 0
-        self.observation_space = self._space_of(base.get_obs())
+        # the env was reset (and observed) during construction: no need to render another observation
+        self.observation_space = self._space_of(base._last_obs)
 
     @staticmethod
     def _space_of(obs):

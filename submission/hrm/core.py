@@ -12,7 +12,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from .. import kinematics as kin
-from ..layout import ActionLayout
+from ..layout import ARM_JOINT_SPEED, ActionLayout
 from ..observation import Observation
 
 ActionFn = Callable[["Context"], np.ndarray]
@@ -185,8 +185,6 @@ def cartesian_arm_action(obs: Observation, layout: ActionLayout, side: str, targ
         weights[3:] = rot_weight
     jac = kin.arm_jacobian(base_tf, q, side)
     qdot = kin.dls_joint_rates(jac, twist, weights=weights)
-    from ..layout import ARM_JOINT_SPEED
-
     return np.clip(qdot / ARM_JOINT_SPEED, -1.0, 1.0), float(np.linalg.norm(pos_err))
 
 
