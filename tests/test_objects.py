@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import tempfile
 import threading
 import xml.etree.ElementTree as ElementTree
@@ -143,24 +144,38 @@ def test_get_model_reuses_cache_and_writes_info(cache):
     assert info["bucket-train-001"] == model.info
 
 
-def test_concurrent_generation_is_safe(tmp_path):
+def _generate_concurrently(cache, n_threads):
     errors = []
 
     def worker():
         try:
-            get_model("PushChair", "test", "chair-test-002", cache_dir=tmp_path)
+            get_model("PushChair", "test", "chair-test-002", cache_dir=cache)
         except Exception as exc:  # pragma: no cover - reported below
             errors.append(exc)
 
-    threads = [threading.Thread(target=worker) for _ in range(4)]
+    threads = [threading.Thread(target=worker) for _ in range(n_threads)]
     for thread in threads:
         thread.start()
     for thread in threads:
         thread.join()
-    assert not errors
-    leftovers = [p.name for p in (tmp_path / "chair").iterdir() if p.name.startswith(".")]
-    assert not leftovers
-    assert (tmp_path / "chair" / "chair-test-002" / "mobility.urdf").exists()
+    return errors
+
+
+@pytest.mark.parametrize("stale_copy_first", [False, True])
+def test_concurrent_generation_is_safe(tmp_path, stale_copy_first):
+    model_dir = tmp_path / "chair" / "chair-test-002"
+    for _ in range(3):
+        if stale_copy_first:
+            get_model("PushChair", "test", "chair-test-002", cache_dir=tmp_path)
+            (model_dir / procedural.META_NAME).write_text("{}")  # every writer must now replace the copy
+        else:
+            shutil.rmtree(tmp_path, ignore_errors=True)
+        assert not _generate_concurrently(tmp_path, n_threads=6)
+        leftovers = [p.name for p in (tmp_path / "chair").iterdir()
+                     if p.name.startswith(".") and p.name != ".install.lock"]
+        assert not leftovers
+        assert (model_dir / "mobility.urdf").exists()
+        assert json.loads((model_dir / procedural.META_NAME).read_text()) != {}
 
 
 def test_default_cache_dir_env(monkeypatch, tmp_path):

@@ -6,6 +6,8 @@ committed file is the source of truth and regenerating it is an explicit act (`w
 """
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import hashlib
 import json
 import os
@@ -215,21 +217,31 @@ def _remove_tree(path: Path) -> None:
     shutil.rmtree(path, ignore_errors=True)
 
 
-def _install(tmp: Path, final: Path) -> None:
-    """Move a finished model directory into place; losing a race to an identical writer is fine."""
+@contextlib.contextmanager
+def _category_lock(category_dir: Path):
+    """Serialize installs between threads and processes sharing one cache directory.
+
+    Without it a writer replacing a stale copy can move aside the copy another writer has just
+    installed, and a third one then sees the directory missing (seen in CI as ENOTEMPTY/ENOENT).
+    """
+    with open(category_dir / ".install.lock", "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def _install(tmp: Path, final: Path, meta: dict, force: bool) -> None:
+    """Move a finished model directory into place, unless an identical writer got there first."""
+    if not force and _is_current(final, meta):
+        return
     if final.exists():
         # Move the stale copy aside first: rename is atomic, rmtree is not.
         trash = Path(tempfile.mkdtemp(prefix=f".{final.name}.old.", dir=final.parent))
-        try:
-            os.rename(final, trash / final.name)
-        except OSError:
-            pass
+        os.rename(final, trash / final.name)
         _remove_tree(trash)
-    try:
-        os.rename(tmp, final)
-    except OSError:
-        if not final.exists():
-            raise
+    os.rename(tmp, final)
 
 
 def generate_model(category: str, record: dict, cache_dir: Path, force: bool = False) -> Path:
@@ -245,7 +257,8 @@ def generate_model(category: str, record: dict, cache_dir: Path, force: bool = F
         write_files(record_files(category, record), tmp)
         (tmp / META_NAME).write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
         os.chmod(tmp, 0o755)  # mkdtemp makes it private; the cache is meant to be shared
-        _install(tmp, final)
+        with _category_lock(category_dir):
+            _install(tmp, final, meta, force)
     finally:
         _remove_tree(tmp)
     return final
