@@ -164,6 +164,12 @@ class AgentLayout:
     def arm_qvel(self, side: str = "right") -> slice:
         return _span(self.qvel.start + 1 + 9 * ActionLayout(self.n_arms)._arm_index(side), ARM_JOINTS)
 
+    @property
+    def velocity_dims(self) -> list[int]:
+        """Every velocity entry: finger-tip, base and joint velocities."""
+        spans = [slice(6 * self.n_arms, 12 * self.n_arms), self.base_velocity, slice(self.base_yaw_rate, self.base_yaw_rate + 1), self.qvel]
+        return [i for s in spans for i in range(self.dim)[s]]
+
 
 SINGLE_ARM_ACTION = ActionLayout(1)
 DUAL_ARM_ACTION = ActionLayout(2)

@@ -26,16 +26,21 @@ def _make_hrm(env_name: str):
     return HRMPolicy(env_name)
 
 
-def _make_ensemble(env_name: str):
-    try:
-        from .learned import EnsemblePolicy
-    except ImportError as err:
-        raise RuntimeError("the learned ensemble is not available in this build (submission.learned has no "
-                           "EnsemblePolicy); choose policy='hrm'") from err
-    return EnsemblePolicy(env_name)
+def _learned(kinds: Optional[tuple[str, ...]]) -> Callable:
+    """The ensemble of the manifest's members for the task, or only its members of the given kinds."""
+    def build(env_name: str):
+        try:
+            from .learned import EnsemblePolicy
+        except ImportError as err:
+            raise RuntimeError("the learned ensemble is not available in this build (submission.learned has no "
+                               "EnsemblePolicy); choose policy='hrm'") from err
+        return EnsemblePolicy(env_name, kinds=kinds)
+    return build
 
 
-POLICY_BUILDERS: dict[str, Callable] = {"hrm": _make_hrm, "ensemble": _make_ensemble}
+# "il" / "dt" run one kind of the ensemble's members alone (the ablation rows of the paper's Table 1).
+POLICY_BUILDERS: dict[str, Callable] = {"hrm": _make_hrm, "ensemble": _learned(None),
+                                        "il": _learned(("il",)), "dt": _learned(("dt",))}
 
 
 def available_policies() -> list[str]:

@@ -80,6 +80,20 @@ def test_network_shapes_and_range():
     assert dual(*batch(k=2, agent=68)).shape == (2, 22)
 
 
+def test_dt_on_cached_features_matches_the_full_window():
+    torch.manual_seed(0)
+    dt = DTNet(DTConfig(il=il_config(), context=4), ILNet(il_config())).eval()
+    frames = [batch(b=1) for _ in range(4)]
+    seq = [torch.stack([f[i][0] for f in frames])[None] for i in range(5)]
+    with torch.no_grad():
+        full = dt(*seq)
+        cached = dt.from_features(torch.stack([dt.il.features(*f)[0] for f in frames])[None])
+    assert torch.allclose(full, cached, atol=1e-6)
+    # causality: the prediction for step 2 ignores step 3
+    with torch.no_grad():
+        assert torch.allclose(dt.from_features(torch.stack([dt.il.features(*f)[0] for f in frames[:3]])[None])[0, -1], full[0, 2], atol=1e-6)
+
+
 def test_loss_is_l2_plus_beta_l1():
     pred, target = torch.tensor([[3.0, 4.0]]), torch.zeros(1, 2)
     assert action_loss(pred, target, beta=0.5).item() == pytest.approx(5.0 + 0.5 * 7.0)

@@ -65,8 +65,17 @@ def test_unknown_names_fail_at_construction():
         UserPolicy("OpenCabinetWindow-v0")
     with pytest.raises(ValueError, match="unknown policy 'dreamer'"):
         UserPolicy("PushChair-v0", policy="dreamer")
+
+
+def test_learned_policy_without_weights_fails_at_construction(monkeypatch, tmp_path):
+    import submission.learned.ensemble as ensemble
+
+    monkeypatch.setattr(ensemble, "WEIGHTS_DIR", tmp_path)
     with pytest.raises(RuntimeError, match="manifest"):
-        UserPolicy("PushChair-v0", policy="ensemble", )
+        UserPolicy("PushChair-v0", policy="ensemble")
+    (tmp_path / "manifest.json").write_text('{"members": []}')
+    with pytest.raises(RuntimeError, match="no members of kind dt for PushChair"):
+        UserPolicy("PushChair-v0", policy="dt")
 
 
 def test_errors_inside_an_episode_give_the_safe_action_and_one_warning(scripted, caplog):

@@ -34,6 +34,21 @@ class Samples:
         return xs, torch.from_numpy(a["action"][idx])
 
 
+def subsample_points(xs: list[torch.Tensor], n_points: int, rng: np.random.RandomState) -> list[torch.Tensor]:
+    """A random subset of the points of a batch [xyz, rgb, seg, valid, agent] (point dropout).
+
+    Training cost is per point and mean pooling is insensitive to how many points a part has, so training
+    on a subset is cheaper and an augmentation; inference always sees the full sample.
+    """
+    total = xs[0].shape[-2]
+    if n_points >= total:
+        return xs
+    keep = torch.from_numpy(np.sort(rng.choice(total, n_points, replace=False)))
+    xyz, rgb, seg, valid, agent = xs
+    return [xyz.index_select(-2, keep), rgb.index_select(-2, keep), seg.index_select(-2, keep),
+            valid.index_select(-1, keep), agent]
+
+
 def load_samples(path: Path) -> Samples:
     import h5py
 

@@ -72,7 +72,8 @@ def files_to_pack(root: Path) -> list[Path]:
     out = [root / f for f in INCLUDE_FILES if (root / f).exists()]
     for d in INCLUDE_DIRS:
         if (root / d).exists():
-            out += [p for p in sorted((root / d).rglob("*")) if p.is_file() and not any(s in p.parts for s in SKIP_PARTS)]
+            out += [p for p in sorted((root / d).rglob("*")) if p.is_file() and not p.name.startswith(".")
+                    and not any(s in p.parts for s in SKIP_PARTS)]  # dotfiles: lock files, editor leftovers
     return out
 
 

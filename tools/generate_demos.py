@@ -9,7 +9,7 @@
    sampler as inference: 1200 points, per-mask quotas) with the agent vector and the action:
        python tools/generate_demos.py --env OpenCabinetDrawer-v0 --convert --out demos/OpenCabinetDrawer-v0
 
-Demo levels are 5000+i (the evaluator uses 1000+i and 2000+i). --workers N processes or --ray ADDRESS.
+Demo levels are 5000+i (the evaluator uses 1000+i and 2000+i). --workers N processes or --ray ADDRESS, in both stages; both resume where a run stopped.
 """
 from __future__ import annotations
 
@@ -28,9 +28,14 @@ DEMO_LEVEL_BASE = 5000
 _state: dict = {}
 
 
-def rollout(job: tuple[str, int, str]) -> dict:
-    """One HRM episode on a train object; returns its arrays (kept by the caller only if successful)."""
-    env_id, level, policy_kind = job
+def rollout(job: tuple) -> dict:
+    """One HRM episode on a train object; returns its arrays (kept by the caller only if successful).
+
+    With noise > 0 the executed action is the expert's plus Gaussian noise (DART, Laskey et al. 2017) while the
+    expert's own action is kept as the label: the demos then show how the expert recovers from the small
+    deviations a learned policy makes, instead of only the expert's own narrow path.
+    """
+    env_id, level, policy_kind, noise = job
     import maniskill2021
     from maniskill2021.evaluation import load_policy
 
@@ -42,17 +47,21 @@ def rollout(job: tuple[str, int, str]) -> dict:
     base = env.unwrapped
     policy.reset()
     obs, info = env.reset(seed=level)
-    states, actions, agents, success = [base.get_state().numpy()[0]], [], [obs["agent"]], []
+    states, actions, labels, agents, success = [base.get_state().numpy()[0]], [], [], [obs["agent"]], []
     done, terminated, truncated = False, False, False
+    noise_rng = np.random.RandomState(level)
     while not done:
-        a = np.asarray(policy.act(obs), dtype=np.float32)
+        label = np.asarray(policy.act(obs), dtype=np.float32)
+        a = label if noise <= 0 else np.clip(label + noise_rng.normal(0, noise, label.shape), -1, 1).astype(np.float32)
         obs, _, terminated, truncated, step_info = env.step(a)
         actions.append(a)
+        labels.append(label)
         states.append(base.get_state().numpy()[0])
         agents.append(obs["agent"])
         success.append(step_info["eval_info"]["success"])
         done = terminated or truncated
-    return {"level": level, "model_id": info["model_id"], "actions": np.stack(actions), "env_states": np.stack(states),
+    return {"level": level, "model_id": info["model_id"], "actions": np.stack(actions), "expert_actions": np.stack(labels),
+            "env_states": np.stack(states),
             "agent": np.stack(agents), "success": np.array(success), "terminated": terminated, "truncated": truncated,
             "eval_info": step_info["eval_info"]}
 
@@ -74,7 +83,10 @@ def generate(args) -> None:
     index = load_index(index_path, args.env)
     tried = set(index["tried_levels"])
     levels = [DEMO_LEVEL_BASE + i for i in range(args.episodes) if DEMO_LEVEL_BASE + i not in tried]
-    jobs = [(args.env, lv, args.policy) for lv in levels]
+    if index.get("noise", args.noise) != args.noise:
+        raise SystemExit(f"{index_path} was made with --noise {index['noise']}; resume with the same value")
+    index["noise"] = args.noise
+    jobs = [(args.env, lv, args.policy, args.noise) for lv in levels]
     if args.ray:
         from maniskill2021.evaluation.ray_backend import map_on_ray
 
@@ -90,7 +102,7 @@ def generate(args) -> None:
             if bool(r["success"][-1]):
                 i = len(index["episodes"])
                 g = h5.create_group(f"traj_{i}")
-                for key in ("actions", "env_states", "agent", "success"):
+                for key in ("actions", "expert_actions", "env_states", "agent", "success"):
                     g.create_dataset(key, data=r[key], compression="gzip")
                 g.create_dataset("terminated", data=np.array([r["terminated"]]))
                 g.create_dataset("truncated", data=np.array([r["truncated"]]))
@@ -103,45 +115,97 @@ def generate(args) -> None:
     print(f"{len(index['episodes'])} successful of {len(index['tried_levels'])} tried; {h5_path}")
 
 
+SAMPLE_KEYS = ("xyz", "rgb", "seg", "valid", "agent", "action", "episode", "t")
+COMPRESSED = ("xyz", "rgb", "seg")
+
+
+def replay(job: tuple[str, Path, dict]) -> dict:
+    """Render one recorded episode by setting its env states; returns its point samples (one row per step)."""
+    env_id, out, ep = job
+    import h5py
+
+    import maniskill2021
+    from submission.learned.sampler import sample_observation
+
+    if _state.get("replay_env_id") != env_id:
+        _state["replay_env"] = maniskill2021.make(env_id, obs_mode="pointcloud", split="train")
+        _state["replay_env_id"] = env_id
+    env = _state["replay_env"]
+    base = env.unwrapped
+    with h5py.File(out / "trajectories.h5", "r") as h5:
+        g = h5[f"traj_{ep['episode_id']}"]
+        # the label is the expert's action; it differs from the executed one in noisy (DART) demos
+        states, agents = g["env_states"][()], g["agent"][()]
+        actions = g["expert_actions"][()] if "expert_actions" in g else g["actions"][()]
+    env.reset(**ep["reset_kwargs"])
+    rng = np.random.RandomState(ep["episode_seed"])  # the sample of an episode does not depend on the worker
+    cols = {k: [] for k in SAMPLE_KEYS}
+    max_dev = 0.0
+    for t in range(len(actions)):
+        base.set_flat_state(states[t])
+        obs = base.get_obs()
+        max_dev = max(max_dev, float(np.abs(obs["agent"] - agents[t]).max()))
+        s = sample_observation(obs, env_id, rng)
+        cols["xyz"].append(s["xyz"].astype(np.float16))
+        cols["rgb"].append((s["rgb"] * 255).round().astype(np.uint8))
+        for k in ("seg", "valid", "agent"):
+            cols[k].append(s[k])
+        cols["action"].append(actions[t])
+        cols["episode"].append(np.int32(ep["episode_id"]))
+        cols["t"].append(np.int32(t))
+    return {"episode_id": ep["episode_id"], "max_dev": max_dev, "arrays": {k: np.stack(v) for k, v in cols.items()}}
+
+
+def append_episode(f, arrays: dict) -> None:
+    """Append one episode's rows to the resizable datasets of samples.h5 (created on first use)."""
+    for k, v in arrays.items():
+        if k not in f:
+            f.create_dataset(k, data=v, maxshape=(None, *v.shape[1:]), chunks=(64, *v.shape[1:]),
+                             compression="gzip" if k in COMPRESSED else None)
+        else:
+            d = f[k]
+            d.resize(d.shape[0] + len(v), axis=0)
+            d[-len(v):] = v
+
+
 def convert(args) -> None:
-    """Replay env states, render point clouds, sample 1200 points per step."""
+    """Replay env states, render point clouds, sample 1200 points per step; resumable per episode."""
     import h5py
     from tqdm import tqdm
 
-    import maniskill2021
-    from submission.learned.sampler import mask_names, sample_observation
+    from submission.learned.sampler import mask_names
 
     index = json.loads((args.out / "trajectories.json").read_text())
-    env = maniskill2021.make(args.env, obs_mode="pointcloud", split="train")
-    base = env.unwrapped
-    cols = {k: [] for k in ("xyz", "rgb", "seg", "valid", "agent", "action", "episode", "t")}
-    max_dev = 0.0
-    with h5py.File(args.out / "trajectories.h5", "r") as h5:
-        for ep in tqdm(index["episodes"], desc=f"replay {args.env}"):
-            g = h5[f"traj_{ep['episode_id']}"]
-            env.reset(**ep["reset_kwargs"])
-            rng = np.random.RandomState(ep["episode_seed"])
-            states, actions, agents = g["env_states"][()], g["actions"][()], g["agent"][()]
-            for t in range(len(actions)):
-                base.set_state(states[t][None])
-                obs = base.get_obs()
-                max_dev = max(max_dev, float(np.abs(obs["agent"] - agents[t]).max()))
-                s = sample_observation(obs, args.env, rng)
-                cols["xyz"].append(s["xyz"].astype(np.float16))
-                cols["rgb"].append((s["rgb"] * 255).round().astype(np.uint8))
-                for k in ("seg", "valid", "agent"):
-                    cols[k].append(s[k])
-                cols["action"].append(actions[t])
-                cols["episode"].append(ep["episode_id"])
-                cols["t"].append(t)
     out = args.out / "samples.h5"
-    with h5py.File(out, "w") as f:
-        for k, v in cols.items():
-            f.create_dataset(k, data=np.stack(v) if v else np.zeros(0), compression="gzip" if k in ("xyz", "rgb", "seg") else None)
+    with h5py.File(out, "a") as f:
+        done = set(json.loads(f.attrs.get("converted_episodes", "[]")))
+        committed = int(f.attrs.get("rows", 0))
+        for k in SAMPLE_KEYS:  # drop rows of an episode that was being written when a run stopped
+            if k in f and f[k].shape[0] != committed:
+                f[k].resize(committed, axis=0)
+        todo = [ep for ep in index["episodes"] if ep["episode_id"] not in done]
+        jobs = [(args.env, args.out, ep) for ep in todo]
+        if args.ray:
+            from maniskill2021.evaluation.ray_backend import map_on_ray
+
+            results = map_on_ray(args.ray, replay, jobs, args.workers, ROOT)
+        elif args.workers > 1:
+            results = mp.get_context("spawn").Pool(args.workers).imap_unordered(replay, jobs)
+        else:
+            results = map(replay, jobs)
         f.attrs["env_id"] = args.env
         f.attrs["mask_names"] = json.dumps(mask_names(args.env))
-    print(f"{len(cols['action'])} samples from {len(index['episodes'])} episodes -> {out}; "
-          f"replayed agent vector vs recorded: max deviation {max_dev:.2e}")
+        max_dev = float(f.attrs.get("max_agent_deviation", 0.0))
+        for r in tqdm(results, total=len(jobs), desc=f"replay {args.env}"):
+            append_episode(f, r["arrays"])
+            done.add(r["episode_id"])
+            max_dev = max(max_dev, r["max_dev"])
+            f.attrs["converted_episodes"] = json.dumps(sorted(done))
+            f.attrs["max_agent_deviation"] = max_dev
+            f.attrs["rows"] = f["action"].shape[0]
+            f.flush()
+        n = f["action"].shape[0] if "action" in f else 0
+    print(f"{n} samples from {len(done)} episodes -> {out}; replayed agent vector vs recorded: max deviation {max_dev:.2e}")
 
 
 def main(argv=None) -> int:
@@ -150,6 +214,8 @@ def main(argv=None) -> int:
     p.add_argument("--episodes", type=int, default=40, help="levels to try (demo levels 5000+i)")
     p.add_argument("--policy", default="hrm")
     p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--noise", type=float, default=0.0,
+                   help="std of Gaussian noise added to the executed action; the label stays the expert's (DART)")
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--ray", default=None, metavar="ADDRESS")
     p.add_argument("--convert", action="store_true", help="stage 2: replay states into point samples")

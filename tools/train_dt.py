@@ -17,7 +17,7 @@ sys.path.insert(0, str(ROOT / "tools"))
 import numpy as np
 import torch
 
-from _training import device_of, fit, load_samples, save_curve, split_episodes, write_history
+from _training import device_of, fit, load_samples, save_curve, split_episodes, subsample_points, write_history
 
 
 @dataclass
@@ -34,6 +34,8 @@ class TrainDTArgs:
     lr: float = 1e-4
     beta: float = 0.5
     val_fraction: float = 0.1
+    train_points: int = 1200
+    """points per sample seen in training (a random subset; inference uses all 1200)"""
     eval_every: int = 100
     seed: int = 0
     device: str = "auto"
@@ -81,6 +83,7 @@ def train(args: TrainDTArgs) -> dict:
 
     def train_loss():
         xs, target = seq_batch(tw[rng.choice(len(tw), args.batch)])
+        xs = subsample_points(xs, args.train_points, rng)
         return action_loss(net(*xs), target, args.beta)
 
     def val_loss():

@@ -17,7 +17,7 @@ sys.path.insert(0, str(ROOT / "tools"))
 import numpy as np
 import torch
 
-from _training import device_of, fit, load_samples, save_curve, split_episodes, write_history
+from _training import device_of, fit, load_samples, save_curve, split_episodes, subsample_points, write_history
 
 
 @dataclass
@@ -34,6 +34,8 @@ class TrainILArgs:
     beta: float = 0.5
     """weight of the L1 term of the loss"""
     val_fraction: float = 0.1
+    train_points: int = 1200
+    """points per sample seen in training (a random subset; inference uses all 1200)"""
     eval_every: int = 200
     seed: int = 0
     device: str = "auto"
@@ -41,6 +43,8 @@ class TrainILArgs:
     width: int = 128
     layers: int = 2
     heads: int = 4
+    state_velocities: bool = False
+    """feed the agent vector's velocity entries to the network (off: avoids copying the last action)"""
 
 
 def train(args: TrainILArgs) -> dict:
@@ -55,9 +59,11 @@ def train(args: TrainILArgs) -> dict:
     n_arms = agent_layout(data.env_id).n_arms
     cfg = ILConfig(agent_dim=agent_layout(data.env_id).dim, action_dim=action_layout(data.env_id).dim,
                    n_masks=data.arrays["seg"].shape[-1], n_arms=n_arms, embed=args.embed, width=args.width,
-                   layers=args.layers, heads=args.heads)
+                   layers=args.layers, heads=args.heads, state_velocities=args.state_velocities)
     device = device_of(args.device)
-    net = ILNet(cfg).to(device)
+    net = ILNet(cfg)
+    net.set_agent_statistics(torch.from_numpy(data.arrays["agent"][train_idx]))
+    net = net.to(device)
     opt = torch.optim.AdamW(net.parameters(), lr=args.lr, weight_decay=args.weight_decay)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, args.iters)
     rng = np.random.RandomState(args.seed)
@@ -65,6 +71,7 @@ def train(args: TrainILArgs) -> dict:
 
     def train_loss():
         xs, target = data.batch(rng.choice(train_idx, args.batch))
+        xs = subsample_points(xs, args.train_points, rng)
         return action_loss(net(*[x.to(device) for x in xs]), target.to(device), args.beta)
 
     history, best, best_state = fit(net, opt, train_loss, lambda: evaluate(net, data, val_idx, args, device) if len(val_idx) else None,

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..layout import action_layout
 
-POLICY_KINDS = ("user_solution", "hrm", "ensemble", "random")
+POLICY_KINDS = ("user_solution", "hrm", "ensemble", "il", "dt", "random")
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
 

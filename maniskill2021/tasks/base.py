@@ -97,6 +97,19 @@ def tilt_angle(pose: sapien.Pose) -> float:
     return math.acos(float(np.clip(z[2], -1.0, 1.0)))
 
 
+def unflatten_like(template: dict, flat: torch.Tensor, start: int = 0) -> tuple[dict, int]:
+    """Cut a (1, D) vector into the nested layout of `template`, in ManiSkill's flattening order."""
+    out = {}
+    for key, value in template.items():
+        if isinstance(value, dict):
+            out[key], start = unflatten_like(value, flat, start)
+        else:
+            size = int(np.prod(value.shape[1:])) if value.ndim > 1 else 1
+            out[key] = flat[:, start:start + size].reshape(value.shape).to(value.dtype)
+            start += size
+    return out, start
+
+
 class MS1BaseEnv(BaseEnv):
     TASK: str = ""
     N_ARMS: int = 1
@@ -236,6 +249,21 @@ class MS1BaseEnv(BaseEnv):
 
     def _static_trackers(self):
         return []
+
+    # ---- replay ------------------------------------------------------------------------------
+    def set_flat_state(self, state) -> None:
+        """Restore a state recorded with `get_state()` (demo replay), controller filter included.
+
+        ManiSkill 3.0.1's `set_state` rebuilds the dict assuming an "actors" entry, which `get_sim_state` drops
+        when a scene has no dynamic actors (the cabinet tasks), and it ignores the controller's state.
+        """
+        flat = torch.as_tensor(np.asarray(state, dtype=np.float64)).reshape(1, -1)
+        state_dict, used = unflatten_like(self.get_state_dict(), flat)
+        if used != flat.shape[1]:
+            raise ValueError(f"state vector has {flat.shape[1]} values; this env's state has {used}")
+        self.set_state_dict(state_dict)
+        if "controller" in state_dict:
+            self.agent.set_controller_state(state_dict["controller"])
 
     # ---- observations --------------------------------------------------------------------------
     def get_obs(self, info=None, unflattened: bool = False):

@@ -5,8 +5,11 @@ missing file, sha256 mismatch, wrong task, or a state dict that does not fit the
 """
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import json
+import os
+import tempfile
 from pathlib import Path
 
 import torch
@@ -45,11 +48,21 @@ def read_manifest(weights_dir: Path = WEIGHTS_DIR) -> dict:
 
 
 def write_entry(weights_dir: Path, entry: dict) -> None:
-    """Add or replace (same file name) one member of the manifest."""
+    """Add or replace (same file name) one member of the manifest.
+
+    Trainings of several tasks run side by side and finish at any time: the read-modify-write is done under
+    a file lock and the new manifest replaces the old one atomically.
+    """
     path = Path(weights_dir) / MANIFEST
-    manifest = json.loads(path.read_text()) if path.exists() else {"members": []}
-    manifest["members"] = [m for m in manifest["members"] if m["file"] != entry["file"]] + [entry]
-    path.write_text(json.dumps(manifest, indent=1) + "\n")
+    with open(path.with_name(".manifest.lock"), "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        manifest = json.loads(path.read_text()) if path.exists() else {"members": []}
+        manifest["members"] = [m for m in manifest["members"] if m["file"] != entry["file"]] + [entry]
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".manifest.")
+        with os.fdopen(fd, "w") as f:
+            f.write(json.dumps(manifest, indent=1) + "\n")
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
 
 
 def build_network(kind: str, config: dict):

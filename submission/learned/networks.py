@@ -13,6 +13,8 @@ from dataclasses import asdict, dataclass
 import torch
 from torch import nn
 
+from ..layout import AgentLayout
+
 
 @dataclass
 class ILConfig:
@@ -25,6 +27,10 @@ class ILConfig:
     heads: int = 4
     layers: int = 2
     dropout: float = 0.0
+    # False hides the velocity entries of the agent vector: they mostly echo the previous action, and a
+    # cloned policy that reads them copies its own last action instead of reacting to the scene (the
+    # "copycat" failure of behaviour cloning).
+    state_velocities: bool = True
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -46,18 +52,38 @@ class ILNet(nn.Module):
         e, w = cfg.embed, cfg.width
         self.geo = mlp([9, e, e], last_act=True)
         self.color = mlp([3, e, e], last_act=True)
-        self.state = nn.Sequential(nn.LayerNorm(cfg.agent_dim), mlp([cfg.agent_dim, w, e], last_act=True))
-        self.point = mlp([3 * e, w, w], last_act=True)
+        # Per-dimension statistics of the training agent vectors: its entries mix metres, radians and
+        # velocities, so they are standardized feature-wise (LayerNorm would mix them within one sample).
+        self.register_buffer("agent_mean", torch.zeros(cfg.agent_dim))
+        self.register_buffer("agent_std", torch.ones(cfg.agent_dim))
+        keep = torch.ones(cfg.agent_dim)
+        if not cfg.state_velocities:
+            keep[AgentLayout(cfg.n_arms).velocity_dims] = 0.0
+        self.register_buffer("agent_keep", keep)
+        self.state = mlp([cfg.agent_dim, w, e], last_act=True)
+        # The point MLP sees concat(geometry, colour, state); its first layer is split so that the state
+        # term is computed once per observation and broadcast, not once per point (same function, ~2x faster).
+        self.point_in = nn.Linear(2 * e, w)
+        self.point_state = nn.Linear(e, w, bias=False)
+        self.point_out = mlp([w, w], last_act=True)
         self.n_parts = cfg.n_masks + 2  # each mask, no mask, all points
-        self.parts = nn.ModuleList([mlp([w, w, w]) for _ in range(self.n_parts)])
+        # a part token sees the mean and the max of its points' features and its centroid relative to the
+        # fingertips: the exact offset to a handle is what the last centimetres of an approach need
+        self.parts = nn.ModuleList([mlp([2 * w + 3, w, w]) for _ in range(self.n_parts)])
         self.state_token = mlp([e, w, w])
         self.task_token = nn.Parameter(torch.zeros(1, 1, w))
         layer = nn.TransformerEncoderLayer(w, cfg.heads, 4 * w, cfg.dropout, batch_first=True, norm_first=True)
         self.transformer = nn.TransformerEncoder(layer, cfg.layers)
         self.head = mlp([w, w, cfg.action_dim])
 
+    def set_agent_statistics(self, agent: torch.Tensor) -> None:
+        """Fix the standardization of the agent vector from the training set (N, agent_dim)."""
+        agent = torch.as_tensor(agent, dtype=torch.float32)
+        self.agent_mean.copy_(agent.mean(0))
+        self.agent_std.copy_(agent.std(0).clamp(min=1e-3))
+
     def fingertip_center(self, agent: torch.Tensor) -> torch.Tensor:
-        tips = agent[:, : 6 * self.cfg.n_arms].reshape(agent.shape[0], -1, 3)
+        tips = agent[:, AgentLayout(self.cfg.n_arms).all_tips].reshape(agent.shape[0], -1, 3)
         return tips.mean(dim=1)
 
     def features(self, xyz, rgb, seg, valid, agent) -> torch.Tensor:
@@ -66,14 +92,18 @@ class ILNet(nn.Module):
         g_c = (xyz * v).sum(1) / v.sum(1).clamp(min=1.0)
         g_f = self.fingertip_center(agent)
         geo = torch.cat([xyz, xyz - g_f[:, None], xyz - g_c[:, None]], dim=-1)
-        s = self.state(agent)
-        per_point = self.point(torch.cat([self.geo(geo), self.color(rgb), s[:, None].expand(-1, xyz.shape[1], -1)], -1))
+        s = self.state((agent - self.agent_mean) / self.agent_std * self.agent_keep)
+        hidden = torch.relu(self.point_in(torch.cat([self.geo(geo), self.color(rgb)], -1)) + self.point_state(s)[:, None])
+        per_point = self.point_out(hidden)
         groups = torch.cat([seg.float(), (~seg.any(-1)).float().unsqueeze(-1), torch.ones_like(v)], dim=-1) * v
-        tokens = [self.state_token(s)]
-        for i, part in enumerate(self.parts):
-            g = groups[..., i : i + 1]
-            pooled = (per_point * g).sum(1) / g.sum(1).clamp(min=1.0)
-            tokens.append(part(pooled))
+        counts = groups.sum(1).clamp(min=1.0).unsqueeze(-1)  # (B, parts, 1)
+        members = groups.transpose(1, 2)  # (B, parts, N)
+        mean = torch.bmm(members, per_point) / counts
+        # features are post-ReLU (>= 0), so masking non-members to 0 gives the max over members (0 if empty)
+        peak = (members.unsqueeze(-1) * per_point.unsqueeze(1)).amax(2)
+        centroid = torch.bmm(members, xyz) / counts - g_f[:, None]
+        pooled = torch.cat([mean, peak, centroid], -1)
+        tokens = [self.state_token(s)] + [part(pooled[:, i]) for i, part in enumerate(self.parts)]
         x = torch.cat([self.task_token.expand(xyz.shape[0], -1, -1), torch.stack(tokens, 1)], 1)
         return self.transformer(x)[:, 0]
 
@@ -111,7 +141,12 @@ class DTNet(nn.Module):
         b, t = xyz.shape[:2]
         flat = lambda x: x.reshape(b * t, *x.shape[2:])
         feats = self.il.features(flat(xyz), flat(rgb), flat(seg), flat(valid), flat(agent)).reshape(b, t, -1)
-        causal = torch.triu(torch.full((t, t), float("-inf")), diagonal=1)
+        return self.from_features(feats)
+
+    def from_features(self, feats: torch.Tensor) -> torch.Tensor:
+        """(B, T, width) per-step IL features -> (B, T, action_dim). Inference caches the features of past steps."""
+        t = feats.shape[1]
+        causal = torch.triu(torch.full((t, t), float("-inf"), device=feats.device), diagonal=1)
         h = self.transformer(feats + self.position[:, :t], mask=causal)
         return torch.tanh(self.head(h + feats))
 

@@ -1,7 +1,9 @@
 #!/usr/bin/env python
-"""HRM decision time per step (UserPolicy.act only, not the env): one episode per task and level.
+"""Decision time per step of a policy (UserPolicy.act only, not the env): one episode per task and level.
 
-    python benchmarks/hrm_decision_time.py [--levels 1000 2000] [--policy hrm]
+    python benchmarks/decision_time.py [--levels 1000 2000] [--policy hrm|ensemble|il|dt]
+
+Budgets from the issues: the HRM <= 5 ms median, the learned ensemble <= 50 ms on this CPU.
 """
 from __future__ import annotations
 
@@ -14,6 +16,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np
 
 TASKS = ["OpenCabinetDoor-v0", "OpenCabinetDrawer-v0", "PushChair-v0", "MoveBucket-v0"]
+BUDGET_MS = {"hrm": 5.0, "ensemble": 50.0, "il": 50.0, "dt": 50.0}
 
 
 def main(argv=None) -> int:
@@ -38,7 +41,9 @@ def main(argv=None) -> int:
             env.close()
             medians.append(r.decision_ms_median)
             print(f"| {env_id} | {level} | {r.steps} | {r.decision_ms_median:.2f} | {r.decision_ms_p90:.2f} | {r.decision_ms_max:.2f} |")
-    print(f"\npolicy {args.policy}; worst per-episode median {max(medians):.2f} ms (acceptance: median <= 5 ms)")
+    budget = BUDGET_MS.get(args.policy)
+    print(f"\npolicy {args.policy}; worst per-episode median {max(medians):.2f} ms"
+          + (f" (budget: median <= {budget:g} ms)" if budget else ""))
     return 0
 
 

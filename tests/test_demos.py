@@ -1,0 +1,51 @@
+"""Demo pipeline end to end on one short HRM episode: rollout -> trajectory files -> replayed point samples."""
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tools"))
+
+import generate_demos  # noqa: E402
+
+ENV = "OpenCabinetDoor-v0"  # no dynamic actors: the case ManiSkill 3.0.1's own set_state cannot restore
+
+
+def args(out: Path, convert: bool) -> argparse.Namespace:
+    return argparse.Namespace(env=ENV, episodes=1, policy="hrm", out=out, workers=1, ray=None, convert=convert, noise=0.0)
+
+
+def test_rollout_then_replay_is_faithful_and_resumable(tmp_path):
+    generate_demos.generate(args(tmp_path, convert=False))
+    index = json.loads((tmp_path / "trajectories.json").read_text())
+    assert index["tried_levels"] == [generate_demos.DEMO_LEVEL_BASE]
+    assert len(index["episodes"]) == 1, "the HRM should open this door"
+    ep = index["episodes"][0]
+    assert ep["reset_kwargs"]["seed"] == generate_demos.DEMO_LEVEL_BASE and ep["info"]["success"]
+    with h5py.File(tmp_path / "trajectories.h5") as h5:
+        g = h5["traj_0"]
+        steps = len(g["actions"])
+        assert g["env_states"].shape[0] == steps + 1 and g["success"][-1]
+
+    generate_demos.convert(args(tmp_path, convert=True))
+    samples = tmp_path / "samples.h5"
+    with h5py.File(samples) as f:
+        assert f["xyz"].shape == (steps, 1200, 3) and f["action"].shape == (steps, 13)
+        assert f.attrs["max_agent_deviation"] < 1e-3  # replayed states reproduce the recorded agent vector
+        assert f.attrs["rows"] == steps
+        recorded = f["agent"][()]
+    with h5py.File(tmp_path / "trajectories.h5") as h5:
+        assert np.abs(recorded - h5["traj_0/agent"][:steps]).max() < 1e-3
+
+    # a run that stopped mid-episode leaves uncommitted rows: the next run drops them, and skips done episodes
+    with h5py.File(samples, "a") as f:
+        for k in generate_demos.SAMPLE_KEYS:
+            f[k].resize(f[k].shape[0] + 5, axis=0)
+    generate_demos.convert(args(tmp_path, convert=True))
+    with h5py.File(samples) as f:
+        assert all(f[k].shape[0] == steps for k in generate_demos.SAMPLE_KEYS)
+        assert json.loads(f.attrs["converted_episodes"]) == [0]
