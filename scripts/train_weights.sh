@@ -10,9 +10,11 @@ PY=${PY:-.venv/bin/python}
 DEMOS=${DEMOS:-50}
 NOISE=${NOISE:-0.0}
 WORKERS=${WORKERS:-2}
+export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}  # one thread per process: runs share the small CPU better
 ITERS=${ITERS:-3000}
 DT_ITERS=${DT_ITERS:-1000}
 SEED=${SEED:-0}
+LOOKAHEAD=${LOOKAHEAD:-3}  # steps; see README "Finger labels ahead"
 SHORT=$(echo "$ENV_ID" | sed -E 's/-v[0-9]+$//; s/OpenCabinet//' | tr 'A-Z' 'a-z')
 OUT=demos/$ENV_ID
 export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp/xdg-runtime-$(id -u)}
@@ -21,7 +23,8 @@ mkdir -p "$XDG_RUNTIME_DIR"
 $PY tools/generate_demos.py --env "$ENV_ID" --episodes "$DEMOS" --noise "$NOISE" --workers "$WORKERS" --out "$OUT"
 $PY tools/generate_demos.py --env "$ENV_ID" --convert --workers "$WORKERS" --out "$OUT"
 $PY tools/train_il.py --data "$OUT/samples.h5" --name "${SHORT}_il_s${SEED}.pt" --run-dir "runs/${SHORT}_il_s${SEED}" \
-    --seed "$SEED" --iters "$ITERS" --batch 32 --train-points 600 --lr 1e-3 --embed 32 --width 64 --eval-every 250
+    --seed "$SEED" --iters "$ITERS" --batch 32 --train-points 600 --lr 1e-3 --embed 32 --width 64 --eval-every 250 \
+    --frame robot --no-state-velocities --finger-lookahead "$LOOKAHEAD"
 $PY tools/train_dt.py --data "$OUT/samples.h5" --il "${SHORT}_il_s${SEED}.pt" --name "${SHORT}_dt_s${SEED}.pt" \
     --run-dir "runs/${SHORT}_dt_s${SEED}" --seed "$SEED" --iters "$DT_ITERS" --batch 4 --train-points 600 --lr 3e-4 \
-    --context 8 --eval-every 100
+    --context 8 --eval-every 100 --finger-lookahead "$LOOKAHEAD"

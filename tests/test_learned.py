@@ -94,6 +94,26 @@ def test_dt_on_cached_features_matches_the_full_window():
         assert torch.allclose(dt.from_features(torch.stack([dt.il.features(*f)[0] for f in frames[:3]])[None])[0, -1], full[0, 2], atol=1e-6)
 
 
+def test_velocity_free_state_ignores_velocities_and_empty_parts_stay_finite():
+    from submission.layout import AgentLayout
+
+    torch.manual_seed(0)
+    net = ILNet(ILConfig(**dict(il_config().to_dict(), state_velocities=False))).eval()
+    x = batch()
+    moved = [t.clone() for t in x]
+    moved[4][:, AgentLayout(1).velocity_dims] += 5.0
+    with torch.no_grad():
+        assert torch.allclose(net(*x), net(*moved), atol=1e-6)
+        x[2][:] = False  # no point in any mask: the part tokens pool nothing
+        assert torch.isfinite(net(*x)).all()
+    with_velocities = ILNet(il_config()).eval()
+    x = batch()
+    moved = [t.clone() for t in x]
+    moved[4][:, AgentLayout(1).velocity_dims] += 5.0
+    with torch.no_grad():
+        assert not torch.allclose(with_velocities(*x), with_velocities(*moved))
+
+
 def test_loss_is_l2_plus_beta_l1():
     pred, target = torch.tensor([[3.0, 4.0]]), torch.zeros(1, 2)
     assert action_loss(pred, target, beta=0.5).item() == pytest.approx(5.0 + 0.5 * 7.0)
@@ -172,3 +192,79 @@ def test_tiny_training_run_lowers_the_loss_and_feeds_the_ensemble(tmp_path):
     for _ in range(4):
         a = policy.act(obs)
     assert a.shape == (13,) and a.dtype == np.float32 and np.all(np.abs(a) <= 1)
+
+
+def test_finger_lookahead_shifts_only_finger_labels_within_each_episode():
+    import _training
+
+    action = np.zeros((6, 3), np.float32)
+    action[:, 2] = [1, 1, -1, 1, 1, -1]  # finger dim; two episodes of 3 steps, stored out of order below
+    action[:, 0] = np.arange(6)
+    episode = np.array([0, 0, 0, 1, 1, 1])
+    t = np.array([0, 1, 2, 0, 1, 2])
+    out = _training.lookahead_fingers(action, episode, t, [2], k=1)
+    assert out[:, 2].tolist() == [1, -1, -1, 1, -1, -1]  # never borrows from the next episode
+    assert np.array_equal(out[:, 0], action[:, 0])
+    assert _training.lookahead_fingers(action, episode, t, [2], k=0) is action
+
+
+def test_robot_frame_network_is_invariant_to_moving_the_whole_scene():
+    from submission.layout import AgentLayout
+
+    torch.manual_seed(0)
+    layout = AgentLayout(1)
+    net = ILNet(ILConfig(**dict(il_config().to_dict(), frame="robot", state_velocities=False))).eval()
+    xyz, rgb, seg, valid, agent = batch()
+    agent[:, layout.base_yaw] = torch.tensor([0.3, -2.0])
+
+    def moved(theta, shift):
+        c, s = np.cos(theta), np.sin(theta)
+        rot = torch.tensor([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]], dtype=torch.float32)
+        move = lambda p: p @ rot.T + torch.tensor([shift[0], shift[1], 0.0])
+        a = agent.clone()
+        a[:, layout.all_tips] = move(agent[:, layout.all_tips].reshape(2, -1, 3)).reshape(2, -1)
+        base = torch.cat([agent[:, layout.base_xy], torch.zeros(2, 1)], -1)
+        a[:, layout.base_xy] = move(base[:, None])[:, 0, :2]
+        a[:, layout.base_yaw] = agent[:, layout.base_yaw] + theta
+        return move(xyz), a
+
+    with torch.no_grad():
+        out = net(xyz, rgb, seg, valid, agent)
+        xyz2, agent2 = moved(1.1, (2.0, -0.5))
+        assert torch.allclose(out, net(xyz2, rgb, seg, valid, agent2), atol=1e-4)
+    with pytest.raises(ValueError, match="unknown frame 'camera'"):
+        ILNet(ILConfig(**dict(il_config().to_dict(), frame="camera")))
+
+
+def test_residual_dt_starts_as_its_il_net():
+    torch.manual_seed(0)
+    il = ILNet(il_config()).eval()
+    dt = DTNet(DTConfig(il=il_config(), context=4, residual_from_il=True), il).eval()
+    frames = [batch(b=1) for _ in range(3)]
+    seq = [torch.stack([f[i][0] for f in frames])[None] for i in range(5)]
+    with torch.no_grad():
+        assert torch.allclose(dt(*seq)[0], torch.cat([il(*f) for f in frames]), atol=1e-6)
+
+
+def test_shipped_weights_load_and_act_for_every_task():
+    """The committed weights/manifest.json: every task has IL and DT members, files match their sha256, each
+    file is <= 20 MB and all <= 100 MB, and the ensemble returns a valid action on a synthetic observation."""
+    from submission.layout import TASK_ARMS, TASK_MASKS, agent_layout
+    from submission.learned.checkpoints import WEIGHTS_DIR, read_manifest
+    from submission.learned.ensemble import EnsemblePolicy
+
+    members = read_manifest(WEIGHTS_DIR)["members"]
+    sizes = [(WEIGHTS_DIR / m["file"]).stat().st_size for m in members]
+    assert max(sizes) <= 20e6 and sum(sizes) <= 100e6
+    rng = np.random.RandomState(0)
+    for task in TASK_ARMS:
+        assert {m["kind"] for m in members if m["task"] == task} == {"il", "dt"}, task
+        policy = EnsemblePolicy(task + "-v0")
+        n = 5000
+        obs = {"agent": rng.randn(agent_layout(task).dim).astype(np.float32),
+               "pointcloud": {"xyz": rng.uniform(-1, 1, (n, 3)).astype(np.float32) + [0, 0, 1],
+                              "rgb": rng.rand(n, 3).astype(np.float32),
+                              "seg": rng.rand(n, len(TASK_MASKS[task])) > 0.8}}
+        for _ in range(3):  # fills the DT history
+            a = policy.act(obs)
+        assert a.shape == (policy.layout.dim,) and a.dtype == np.float32 and np.all(np.abs(a) <= 1)

@@ -107,3 +107,16 @@ def test_video_is_written_per_episode(tmp_path):
                             "--max-steps", "3", "--video", "--out", str(out)]) == 0
     video = out / "videos" / "PushChair-v0_test_2000.mp4"
     assert video.exists() and video.stat().st_size > 1000
+
+
+def test_comparison_table_has_one_row_per_run_in_leaderboard_order():
+    from maniskill2021.evaluation.report import comparison_table, summarize
+
+    def run(success):
+        return summarize([{"env_id": "PushChair-v0", "split": "train", "success": success},
+                          {"env_id": "PushChair-v0", "split": "test", "success": True}])
+
+    lines = comparison_table([("il", run(False)), ("ensemble", run(True))]).splitlines()
+    assert lines[0].startswith("| policy | MoveBucket Train |") and lines[0].rstrip().endswith("Final |")
+    assert lines[2].startswith("| il |") and "| 0.000 |" in lines[2] and lines[2].endswith("| 0.500 |")
+    assert lines[3].startswith("| ensemble |") and lines[3].endswith("| 1.000 |")

@@ -49,6 +49,24 @@ def subsample_points(xs: list[torch.Tensor], n_points: int, rng: np.random.Rando
             valid.index_select(-1, keep), agent]
 
 
+def lookahead_fingers(action: np.ndarray, episode: np.ndarray, t: np.ndarray, finger_dims: list[int], k: int) -> np.ndarray:
+    """Finger labels taken k steps ahead within each episode (the last step's beyond the end).
+
+    The HRM waits, stationary, for a few steps at the handle and then closes the fingers on one step: that step
+    looks like the waiting ones, so a cloned policy learns to wait forever. Labelling fingers with the command
+    k steps ahead makes "at the handle, fingers open, still" mean "close"; arm and base labels are unchanged.
+    """
+    if k <= 0:
+        return action
+    out = action.copy()
+    for e in np.unique(episode):
+        rows = np.flatnonzero(episode == e)
+        rows = rows[np.argsort(t[rows])]
+        ahead = rows[np.minimum(np.arange(len(rows)) + k, len(rows) - 1)]
+        out[np.ix_(rows, finger_dims)] = action[np.ix_(ahead, finger_dims)]
+    return out
+
+
 def load_samples(path: Path) -> Samples:
     import h5py
 

@@ -38,6 +38,7 @@ def rollout(job: tuple) -> dict:
     env_id, level, policy_kind, noise = job
     import maniskill2021
     from maniskill2021.evaluation import load_policy
+    from submission.layout import action_layout
 
     if _state.get("env_id") != env_id:
         _state["env"] = maniskill2021.make(env_id, obs_mode="pointcloud", split="train")
@@ -50,9 +51,15 @@ def rollout(job: tuple) -> dict:
     states, actions, labels, agents, success = [base.get_state().numpy()[0]], [], [], [obs["agent"]], []
     done, terminated, truncated = False, False, False
     noise_rng = np.random.RandomState(level)
+    # Finger commands are position targets held at +-1: noise there loosens grasps instead of teaching recovery.
+    noisy = np.ones(action_layout(env_id).dim, dtype=np.float32)
+    noisy[action_layout(env_id).finger_dims] = 0.0
     while not done:
         label = np.asarray(policy.act(obs), dtype=np.float32)
-        a = label if noise <= 0 else np.clip(label + noise_rng.normal(0, noise, label.shape), -1, 1).astype(np.float32)
+        if noise > 0:
+            a = np.clip(label + noisy * noise_rng.normal(0, noise, label.shape), -1, 1).astype(np.float32)
+        else:
+            a = label
         obs, _, terminated, truncated, step_info = env.step(a)
         actions.append(a)
         labels.append(label)

@@ -17,7 +17,7 @@ sys.path.insert(0, str(ROOT / "tools"))
 import numpy as np
 import torch
 
-from _training import device_of, fit, load_samples, save_curve, split_episodes, subsample_points, write_history
+from _training import device_of, fit, load_samples, lookahead_fingers, save_curve, split_episodes, subsample_points, write_history
 
 
 @dataclass
@@ -34,6 +34,8 @@ class TrainILArgs:
     beta: float = 0.5
     """weight of the L1 term of the loss"""
     val_fraction: float = 0.1
+    finger_lookahead: int = 0
+    """label the finger dims with the command this many steps ahead (see _training.lookahead_fingers)"""
     train_points: int = 1200
     """points per sample seen in training (a random subset; inference uses all 1200)"""
     eval_every: int = 200
@@ -45,6 +47,8 @@ class TrainILArgs:
     heads: int = 4
     state_velocities: bool = False
     """feed the agent vector's velocity entries to the network (off: avoids copying the last action)"""
+    frame: str = "robot"
+    """"robot" (points in the mobile base's frame) or "world" (the 2021 observation as it is)"""
 
 
 def train(args: TrainILArgs) -> dict:
@@ -55,11 +59,13 @@ def train(args: TrainILArgs) -> dict:
     torch.manual_seed(args.seed)
     np.random.seed(args.seed)
     data = load_samples(args.data)
+    data.arrays["action"] = lookahead_fingers(data.arrays["action"], data.arrays["episode"], data.arrays["t"],
+                                              action_layout(data.env_id).finger_dims, args.finger_lookahead)
     train_idx, val_idx = split_episodes(data.arrays["episode"], args.val_fraction, args.seed)
     n_arms = agent_layout(data.env_id).n_arms
     cfg = ILConfig(agent_dim=agent_layout(data.env_id).dim, action_dim=action_layout(data.env_id).dim,
                    n_masks=data.arrays["seg"].shape[-1], n_arms=n_arms, embed=args.embed, width=args.width,
-                   layers=args.layers, heads=args.heads, state_velocities=args.state_velocities)
+                   layers=args.layers, heads=args.heads, state_velocities=args.state_velocities, frame=args.frame)
     device = device_of(args.device)
     net = ILNet(cfg)
     net.set_agent_statistics(torch.from_numpy(data.arrays["agent"][train_idx]))

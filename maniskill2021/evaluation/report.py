@@ -35,11 +35,18 @@ def leaderboard_columns(summary: dict) -> list[tuple[str, float | None]]:
 
 
 def markdown_table(summary: dict) -> str:
-    cols = leaderboard_columns(summary)
-    head = "| " + " | ".join(c for c, _ in cols) + " |"
-    sep = "|" + "---|" * len(cols)
-    row = "| " + " | ".join("-" if v is None else f"{v:.3f}" for _, v in cols) + " |"
-    return "\n".join([head, sep, row])
+    return comparison_table([("", summary)], label_header=None)
+
+
+def comparison_table(rows: list[tuple[str, dict]], label_header: str | None = "policy") -> str:
+    """Leaderboard-layout Markdown with one row per (label, summary), like the paper's Table 1."""
+    cols = leaderboard_columns(rows[0][1])
+    lead = [label_header] if label_header is not None else []
+    lines = ["| " + " | ".join(lead + [c for c, _ in cols]) + " |", "|" + "---|" * (len(cols) + len(lead))]
+    for label, summary in rows:
+        values = ["-" if v is None else f"{v:.3f}" for _, v in leaderboard_columns(summary)]
+        lines.append("| " + " | ".join(([label] if label_header is not None else []) + values) + " |")
+    return "\n".join(lines)
 
 
 def text_table(summary: dict) -> str:

@@ -69,7 +69,8 @@ def build_network(kind: str, config: dict):
     if kind == "il":
         return ILNet(ILConfig(**config))
     if kind == "dt":
-        return DTNet(DTConfig(il=ILConfig(**config["il"]), context=config["context"], heads=config["heads"], layers=config["layers"]))
+        return DTNet(DTConfig(il=ILConfig(**config["il"]), context=config["context"], heads=config["heads"], layers=config["layers"],
+                              residual_from_il=config.get("residual_from_il", False)))
     raise WeightsError(f"unknown member kind {kind!r}; expected one of {KINDS}")
 
 

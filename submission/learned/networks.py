@@ -16,6 +16,9 @@ from torch import nn
 from ..layout import AgentLayout
 
 
+FRAMES = ("world", "robot")
+
+
 @dataclass
 class ILConfig:
     agent_dim: int
@@ -31,6 +34,11 @@ class ILConfig:
     # cloned policy that reads them copies its own last action instead of reacting to the scene (the
     # "copycat" failure of behaviour cloning).
     state_velocities: bool = True
+    # "robot": points and finger tips are expressed in the mobile base's frame (translated and rotated by the
+    # base pose) and the base pose itself is hidden. The base action is ego-centric, so in this frame "the
+    # chair is to my left" maps to one action whatever the robot's heading; in the world frame the network has
+    # to learn that rotation from the demos. "world": the 2021 observation as it is.
+    frame: str = "world"
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -56,9 +64,15 @@ class ILNet(nn.Module):
         # velocities, so they are standardized feature-wise (LayerNorm would mix them within one sample).
         self.register_buffer("agent_mean", torch.zeros(cfg.agent_dim))
         self.register_buffer("agent_std", torch.ones(cfg.agent_dim))
+        if cfg.frame not in FRAMES:
+            raise ValueError(f"unknown frame {cfg.frame!r}; expected one of {FRAMES}")
+        layout = AgentLayout(cfg.n_arms)
         keep = torch.ones(cfg.agent_dim)
         if not cfg.state_velocities:
-            keep[AgentLayout(cfg.n_arms).velocity_dims] = 0.0
+            keep[layout.velocity_dims] = 0.0
+        if cfg.frame == "robot":
+            keep[layout.base_xy] = 0.0
+            keep[layout.base_yaw] = 0.0
         self.register_buffer("agent_keep", keep)
         self.state = mlp([cfg.agent_dim, w, e], last_act=True)
         # The point MLP sees concat(geometry, colour, state); its first layer is split so that the state
@@ -77,10 +91,29 @@ class ILNet(nn.Module):
         self.head = mlp([w, w, cfg.action_dim])
 
     def set_agent_statistics(self, agent: torch.Tensor) -> None:
-        """Fix the standardization of the agent vector from the training set (N, agent_dim)."""
+        """Fix the standardization of the agent vector from the training set (N, agent_dim), in the net's frame."""
         agent = torch.as_tensor(agent, dtype=torch.float32)
+        agent = self.in_frame(torch.zeros(len(agent), 1, 3), agent)[1]
         self.agent_mean.copy_(agent.mean(0))
         self.agent_std.copy_(agent.std(0).clamp(min=1e-3))
+
+    def in_frame(self, xyz: torch.Tensor, agent: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(points, agent vector) in the configured frame; the world frame returns them unchanged."""
+        if self.cfg.frame == "world":
+            return xyz, agent
+        layout = AgentLayout(self.cfg.n_arms)
+        base = torch.zeros_like(agent[:, :3])
+        base[:, :2] = agent[:, layout.base_xy]
+        yaw = agent[:, layout.base_yaw]
+        c, s = torch.cos(yaw), torch.sin(yaw)
+        # rows of R(yaw)^T: world -> base frame, z unchanged
+        rot = torch.stack([torch.stack([c, s, torch.zeros_like(c)], -1), torch.stack([-s, c, torch.zeros_like(c)], -1),
+                           torch.tensor([0.0, 0.0, 1.0]).expand(len(agent), 3)], 1)
+        to_base = lambda p: torch.einsum("bij,bnj->bni", rot, p - base[:, None])
+        tips = agent[:, layout.all_tips].reshape(len(agent), -1, 3)
+        agent = agent.clone()
+        agent[:, layout.all_tips] = to_base(tips).reshape(len(agent), -1)
+        return to_base(xyz), agent
 
     def fingertip_center(self, agent: torch.Tensor) -> torch.Tensor:
         tips = agent[:, AgentLayout(self.cfg.n_arms).all_tips].reshape(agent.shape[0], -1, 3)
@@ -88,6 +121,7 @@ class ILNet(nn.Module):
 
     def features(self, xyz, rgb, seg, valid, agent) -> torch.Tensor:
         """(B, width) task-level feature of one observation batch."""
+        xyz, agent = self.in_frame(xyz, agent)
         v = valid.float().unsqueeze(-1)
         g_c = (xyz * v).sum(1) / v.sum(1).clamp(min=1.0)
         g_f = self.fingertip_center(agent)
@@ -117,9 +151,14 @@ class DTConfig:
     context: int = 8
     heads: int = 4
     layers: int = 2
+    # True: the history enters through a zero-initialized projection added to the current step's IL feature,
+    # so an untrained DT acts exactly like the IL net it starts from and training learns only the correction.
+    # False (the first DTs): head(transformer(feats) + feats), which starts far from the IL policy.
+    residual_from_il: bool = False
 
     def to_dict(self) -> dict:
-        return {"il": self.il.to_dict(), "context": self.context, "heads": self.heads, "layers": self.layers}
+        return {"il": self.il.to_dict(), "context": self.context, "heads": self.heads, "layers": self.layers,
+                "residual_from_il": self.residual_from_il}
 
 
 class DTNet(nn.Module):
@@ -135,6 +174,10 @@ class DTNet(nn.Module):
         self.transformer = nn.TransformerEncoder(layer, cfg.layers)
         self.head = mlp([w, w, cfg.il.action_dim])
         self.head.load_state_dict(self.il.head.state_dict())  # start from the IL policy's own mapping
+        if cfg.residual_from_il:
+            self.history_proj = nn.Linear(w, w)
+            nn.init.zeros_(self.history_proj.weight)
+            nn.init.zeros_(self.history_proj.bias)
 
     def forward(self, xyz, rgb, seg, valid, agent) -> torch.Tensor:
         """Inputs are (B, T, ...) with T <= context; returns (B, T, action_dim)."""
@@ -148,6 +191,8 @@ class DTNet(nn.Module):
         t = feats.shape[1]
         causal = torch.triu(torch.full((t, t), float("-inf"), device=feats.device), diagonal=1)
         h = self.transformer(feats + self.position[:, :t], mask=causal)
+        if self.cfg.residual_from_il:
+            return torch.tanh(self.head(feats + self.history_proj(h)))
         return torch.tanh(self.head(h + feats))
 
 
