@@ -149,7 +149,7 @@ def fit(net, opt, train_loss_fn, val_loss_fn, iters: int, eval_every: int, desc:
             net.eval()
             with torch.no_grad():
                 val = val_loss_fn()
-            history.append({"iter": it, "train_loss": float(loss), "val_loss": val, "seconds": timer()})
+            history.append({"iter": it, "train_loss": float(loss.detach()), "val_loss": val, "seconds": timer()})
             score = val if val is not None else float(loss)
             if score < best:
                 best, best_state = score, {k: v.detach().cpu().clone() for k, v in net.state_dict().items()}

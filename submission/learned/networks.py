@@ -87,7 +87,7 @@ class ILNet(nn.Module):
         self.state_token = mlp([e, w, w])
         self.task_token = nn.Parameter(torch.zeros(1, 1, w))
         layer = nn.TransformerEncoderLayer(w, cfg.heads, 4 * w, cfg.dropout, batch_first=True, norm_first=True)
-        self.transformer = nn.TransformerEncoder(layer, cfg.layers)
+        self.transformer = nn.TransformerEncoder(layer, cfg.layers, enable_nested_tensor=False)  # norm_first layers cannot use it
         self.head = mlp([w, w, cfg.action_dim])
 
     def set_agent_statistics(self, agent: torch.Tensor) -> None:
@@ -171,7 +171,7 @@ class DTNet(nn.Module):
         w = cfg.il.width
         self.position = nn.Parameter(torch.zeros(1, cfg.context, w))
         layer = nn.TransformerEncoderLayer(w, cfg.heads, 4 * w, 0.0, batch_first=True, norm_first=True)
-        self.transformer = nn.TransformerEncoder(layer, cfg.layers)
+        self.transformer = nn.TransformerEncoder(layer, cfg.layers, enable_nested_tensor=False)  # norm_first layers cannot use it
         self.head = mlp([w, w, cfg.il.action_dim])
         self.head.load_state_dict(self.il.head.state_dict())  # start from the IL policy's own mapping
         if cfg.residual_from_il:
