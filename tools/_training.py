@@ -67,8 +67,12 @@ def lookahead_fingers(action: np.ndarray, episode: np.ndarray, t: np.ndarray, fi
     return out
 
 
-def load_samples(path: Path) -> Samples:
+def load_samples(path: Path, finger_lookahead: int = 0) -> Samples:
+    """The sample file in memory; finger labels taken `finger_lookahead` steps ahead (see lookahead_fingers).
+    The digest fingerprints the file as stored."""
     import h5py
+
+    from submission.layout import action_layout
 
     with h5py.File(path, "r") as f:
         arrays = {k: f[k][()] for k in ("xyz", "rgb", "seg", "valid", "agent", "action", "episode", "t")}
@@ -77,6 +81,8 @@ def load_samples(path: Path) -> Samples:
     for k in sorted(arrays):
         h.update(np.ascontiguousarray(arrays[k]).tobytes()[:1 << 20])  # a content fingerprint, bounded cost
         h.update(str(arrays[k].shape).encode())
+    arrays["action"] = lookahead_fingers(arrays["action"], arrays["episode"], arrays["t"],
+                                         action_layout(str(env_id)).finger_dims, finger_lookahead)
     return Samples(arrays, str(env_id), h.hexdigest())
 
 

@@ -74,6 +74,18 @@ def rollout(job: tuple) -> dict:
             "eval_info": step_info["eval_info"]}
 
 
+def map_jobs(fn, jobs: list, args):
+    """fn over jobs on the backend both stages share: Ray (--ray), worker processes (--workers N) or in-process;
+    results come as they finish."""
+    if args.ray:
+        from maniskill2021.evaluation.ray_backend import map_on_ray
+
+        return map_on_ray(args.ray, fn, jobs, args.workers, ROOT)
+    if args.workers > 1:
+        return mp.get_context("spawn").Pool(args.workers).imap_unordered(fn, jobs)
+    return map(fn, jobs)
+
+
 def load_index(path: Path, env_id: str) -> dict:
     if path.exists():
         return json.loads(path.read_text())
@@ -95,15 +107,7 @@ def generate(args) -> None:
         raise SystemExit(f"{index_path} was made with --noise {index['noise']}; resume with the same value")
     index["noise"] = args.noise
     jobs = [(args.env, lv, args.policy, args.noise) for lv in levels]
-    if args.ray:
-        from maniskill2021.evaluation.ray_backend import map_on_ray
-
-        results = map_on_ray(args.ray, rollout, jobs, args.workers, ROOT)
-    elif args.workers > 1:
-        pool = mp.get_context("spawn").Pool(args.workers)
-        results = pool.imap_unordered(rollout, jobs)
-    else:
-        results = map(rollout, jobs)
+    results = map_jobs(rollout, jobs, args)
     with h5py.File(h5_path, "a") as h5:
         for r in tqdm(results, total=len(jobs), desc=f"demos {args.env}"):
             index["tried_levels"].append(r["level"])
@@ -193,14 +197,7 @@ def convert(args) -> None:
                 f[k].resize(committed, axis=0)
         todo = [ep for ep in index["episodes"] if ep["episode_id"] not in done]
         jobs = [(args.env, args.out, ep) for ep in todo]
-        if args.ray:
-            from maniskill2021.evaluation.ray_backend import map_on_ray
-
-            results = map_on_ray(args.ray, replay, jobs, args.workers, ROOT)
-        elif args.workers > 1:
-            results = mp.get_context("spawn").Pool(args.workers).imap_unordered(replay, jobs)
-        else:
-            results = map(replay, jobs)
+        results = map_jobs(replay, jobs, args)
         f.attrs["env_id"] = args.env
         f.attrs["mask_names"] = json.dumps(mask_names(args.env))
         max_dev = float(f.attrs.get("max_agent_deviation", 0.0))

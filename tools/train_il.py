@@ -17,7 +17,7 @@ sys.path.insert(0, str(ROOT / "tools"))
 import numpy as np
 import torch
 
-from _training import device_of, fit, load_samples, lookahead_fingers, save_curve, split_episodes, subsample_points, write_history
+from _training import device_of, fit, load_samples, save_curve, split_episodes, subsample_points, write_history
 
 
 @dataclass
@@ -58,9 +58,7 @@ def train(args: TrainILArgs) -> dict:
 
     torch.manual_seed(args.seed)
     np.random.seed(args.seed)
-    data = load_samples(args.data)
-    data.arrays["action"] = lookahead_fingers(data.arrays["action"], data.arrays["episode"], data.arrays["t"],
-                                              action_layout(data.env_id).finger_dims, args.finger_lookahead)
+    data = load_samples(args.data, args.finger_lookahead)
     train_idx, val_idx = split_episodes(data.arrays["episode"], args.val_fraction, args.seed)
     n_arms = agent_layout(data.env_id).n_arms
     cfg = ILConfig(agent_dim=agent_layout(data.env_id).dim, action_dim=action_layout(data.env_id).dim,

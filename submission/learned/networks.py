@@ -108,7 +108,7 @@ class ILNet(nn.Module):
         c, s = torch.cos(yaw), torch.sin(yaw)
         # rows of R(yaw)^T: world -> base frame, z unchanged
         rot = torch.stack([torch.stack([c, s, torch.zeros_like(c)], -1), torch.stack([-s, c, torch.zeros_like(c)], -1),
-                           torch.tensor([0.0, 0.0, 1.0]).expand(len(agent), 3)], 1)
+                           torch.tensor([0.0, 0.0, 1.0], device=agent.device, dtype=agent.dtype).expand(len(agent), 3)], 1)
         to_base = lambda p: torch.einsum("bij,bnj->bni", rot, p - base[:, None])
         tips = agent[:, layout.all_tips].reshape(len(agent), -1, 3)
         agent = agent.clone()
