@@ -15,8 +15,10 @@ import generate_demos  # noqa: E402
 ENV = "OpenCabinetDoor-v0"  # no dynamic actors: the case ManiSkill 3.0.1's own set_state cannot restore
 
 
-def args(out: Path, convert: bool) -> argparse.Namespace:
-    return argparse.Namespace(env=ENV, episodes=1, policy="hrm", out=out, workers=1, ray=None, convert=convert, noise=0.0)
+def args(out: Path, convert: bool, **kw) -> argparse.Namespace:
+    base = dict(env=ENV, episodes=1, policy="hrm", out=out, workers=1, ray=None, convert=convert, noise=0.0,
+                level_base=generate_demos.DEMO_LEVEL_BASE, learner=None, beta=0.0)
+    return argparse.Namespace(**{**base, **kw})
 
 
 def test_rollout_then_replay_is_faithful_and_resumable(tmp_path):
@@ -49,3 +51,31 @@ def test_rollout_then_replay_is_faithful_and_resumable(tmp_path):
     with h5py.File(samples) as f:
         assert all(f[k].shape[0] == steps for k in generate_demos.SAMPLE_KEYS)
         assert json.loads(f.attrs["converted_episodes"]) == [0]
+
+
+def test_dagger_round_keeps_learner_episodes_with_expert_labels(tmp_path):
+    """The shipped IL member drives (beta 0.5), the HRM labels; the episode is kept whatever its outcome."""
+    generate_demos.generate(args(tmp_path, convert=False, learner=ROOT / "weights", beta=0.5, level_base=6000))
+    index = json.loads((tmp_path / "trajectories.json").read_text())
+    assert index["tried_levels"] == [6000] and len(index["episodes"]) == 1
+    assert index["learner"] == str(ROOT / "weights") and index["beta"] == 0.5
+    with h5py.File(tmp_path / "trajectories.h5") as h5:
+        executed, labels = h5["traj_0/actions"][()], h5["traj_0/expert_actions"][()]
+    driven_by_learner = np.abs(executed - labels).max(axis=1) > 1e-6
+    assert 0.2 < driven_by_learner.mean() < 0.8  # about half the steps are the learner's
+    try:  # resuming a round with another mixing rate would mix two data distributions in one file
+        generate_demos.generate(args(tmp_path, convert=False, learner=ROOT / "weights", beta=0.3, level_base=6000))
+        raise AssertionError("a resume with another --beta must be refused")
+    except SystemExit as err:
+        assert "--beta" in str(err)
+
+
+def test_demo_levels_never_overlap_evaluation_levels():
+    generate_demos.check_levels(5000, 50)
+    generate_demos.check_levels(900, 100)
+    for base, n in ((1000, 1), (2999, 5), (950, 51)):
+        try:
+            generate_demos.check_levels(base, n)
+            raise AssertionError(f"levels {base}+{n} overlap the evaluator's")
+        except SystemExit as err:
+            assert "overlap the evaluation levels" in str(err)

@@ -175,13 +175,13 @@ def test_tiny_training_run_lowers_the_loss_and_feeds_the_ensemble(tmp_path):
 
     data = tmp_path / "samples.h5"
     write_synthetic_demos(data)
-    args = train_il.TrainILArgs(data=data, name="door_il.pt", out_dir=tmp_path / "w", run_dir=tmp_path / "run",
+    args = train_il.TrainILArgs(data=(data,), name="door_il.pt", out_dir=tmp_path / "w", run_dir=tmp_path / "run",
                                 iters=60, batch=16, lr=3e-3, eval_every=20, embed=16, width=32, layers=1, heads=2, device="cpu")
     entry = train_il.train(args)
     history = [json.loads(l) for l in (tmp_path / "run" / "history.jsonl").read_text().splitlines()]
     assert history[-1]["train_loss"] < history[0]["train_loss"] * 0.9 or entry["val_loss"] < history[0]["val_loss"]
     assert (tmp_path / "run" / "loss.png").exists() and entry["dataset"]["samples"] == 72 and entry["sha256"]
-    dt_args = train_dt.TrainDTArgs(data=data, il="door_il.pt", name="door_dt.pt", out_dir=tmp_path / "w",
+    dt_args = train_dt.TrainDTArgs(data=(data,), il="door_il.pt", name="door_dt.pt", out_dir=tmp_path / "w",
                                    run_dir=tmp_path / "run_dt", context=3, iters=10, batch=4, eval_every=5, device="cpu")
     train_dt.train(dt_args)
     policy = EnsemblePolicy("OpenCabinetDoor-v0", weights_dir=tmp_path / "w")
@@ -192,6 +192,31 @@ def test_tiny_training_run_lowers_the_loss_and_feeds_the_ensemble(tmp_path):
     for _ in range(4):
         a = policy.act(obs)
     assert a.shape == (13,) and a.dtype == np.float32 and np.all(np.abs(a) <= 1)
+
+    # a DAgger round: fine-tune the IL member on the demos plus a second file; the architecture is the member's
+    more = tmp_path / "round1.h5"
+    write_synthetic_demos(more)
+    tuned = train_il.train(train_il.TrainILArgs(data=(data, more), init="door_il.pt", name="door_il_r1.pt",
+                                                out_dir=tmp_path / "w", run_dir=tmp_path / "run_r1", iters=5,
+                                                batch=16, eval_every=5, embed=64, width=128, device="cpu"))
+    assert tuned["config"] == entry["config"] and tuned["init_from"] == "door_il.pt"
+    assert tuned["dataset"]["samples"] == 144 and tuned["dataset"]["path"] == [str(data), str(more)]
+
+
+def test_samples_from_several_files_keep_episodes_apart(tmp_path):
+    import _training
+
+    a, b = tmp_path / "a.h5", tmp_path / "b.h5"
+    write_synthetic_demos(a)
+    write_synthetic_demos(b)
+    one, both = _training.load_samples(a), _training.load_samples([a, b])
+    assert len(both) == 2 * len(one)
+    assert len(np.unique(both.arrays["episode"])) == 2 * len(np.unique(one.arrays["episode"]))
+    assert both.digest != one.digest and _training.load_samples(a).digest == one.digest
+    with h5py.File(b, "a") as f:
+        f.attrs["env_id"] = "OpenCabinetDrawer-v0"
+    with pytest.raises(ValueError, match="different tasks"):
+        _training.load_samples([a, b])
 
 
 def test_finger_lookahead_shifts_only_finger_labels_within_each_episode():

@@ -67,23 +67,36 @@ def lookahead_fingers(action: np.ndarray, episode: np.ndarray, t: np.ndarray, fi
     return out
 
 
-def load_samples(path: Path, finger_lookahead: int = 0) -> Samples:
-    """The sample file in memory; finger labels taken `finger_lookahead` steps ahead (see lookahead_fingers).
-    The digest fingerprints the file as stored."""
+def load_samples(paths, finger_lookahead: int = 0) -> Samples:
+    """One or more sample files of one task in memory (e.g. the HRM demos plus DAgger rounds); episode ids are
+    renumbered so they stay distinct across files. Finger labels are taken `finger_lookahead` steps ahead (see
+    lookahead_fingers). The digest fingerprints the files as stored."""
     import h5py
 
     from submission.layout import action_layout
 
-    with h5py.File(path, "r") as f:
-        arrays = {k: f[k][()] for k in ("xyz", "rgb", "seg", "valid", "agent", "action", "episode", "t")}
-        env_id = f.attrs["env_id"]
-    h = hashlib.sha256()
-    for k in sorted(arrays):
-        h.update(np.ascontiguousarray(arrays[k]).tobytes()[:1 << 20])  # a content fingerprint, bounded cost
-        h.update(str(arrays[k].shape).encode())
+    paths = [Path(paths)] if isinstance(paths, (str, Path)) else [Path(p) for p in paths]
+    if not paths:
+        raise ValueError("no sample files given")
+    parts, env_ids, h = [], [], hashlib.sha256()
+    for path in paths:
+        with h5py.File(path, "r") as f:
+            part = {k: f[k][()] for k in ("xyz", "rgb", "seg", "valid", "agent", "action", "episode", "t")}
+            env_ids.append(str(f.attrs["env_id"]))
+        for k in sorted(part):
+            h.update(np.ascontiguousarray(part[k]).tobytes()[:1 << 20])  # a content fingerprint, bounded cost
+            h.update(str(part[k].shape).encode())
+        parts.append(part)
+    if len(set(env_ids)) > 1:
+        raise ValueError(f"sample files of different tasks: {dict(zip(map(str, paths), env_ids))}")
+    offset = 0
+    for part in parts:
+        part["episode"] = part["episode"].astype(np.int64) + offset
+        offset = int(part["episode"].max()) + 1 if len(part["episode"]) else offset
+    arrays = {k: np.concatenate([part[k] for part in parts]) for k in parts[0]}
     arrays["action"] = lookahead_fingers(arrays["action"], arrays["episode"], arrays["t"],
-                                         action_layout(str(env_id)).finger_dims, finger_lookahead)
-    return Samples(arrays, str(env_id), h.hexdigest())
+                                         action_layout(env_ids[0]).finger_dims, finger_lookahead)
+    return Samples(arrays, env_ids[0], h.hexdigest())
 
 
 def split_episodes(episode: np.ndarray, val_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:

@@ -10,7 +10,17 @@
        python tools/generate_demos.py --env OpenCabinetDrawer-v0 --convert --out demos/OpenCabinetDrawer-v0
 
 Demo levels are 5000+i (the evaluator uses 1000+i and 2000+i). --workers N processes or --ray ADDRESS, in both stages; both resume where a run stopped.
+
 With --ray on a multi-node cluster, stage 2 workers read OUT/trajectories.h5: OUT must be on storage every node sees.
+
+DAgger (Ross et al. 2011) rounds: with --learner WEIGHTS_DIR the learned IL policy drives (each step the HRM's action
+is executed instead with probability --beta) while the HRM, run alongside on the same observations, labels every
+step; all episodes are kept, up to the step where the HRM itself gives up. Use fresh levels per round:
+       python tools/generate_demos.py --env OpenCabinetDoor-v0 --learner weights --beta 0.3 --level-base 6000 \
+           --episodes 20 --out demos/OpenCabinetDoor-v0-dagger1
+Note: learner rollouts interact with the environment, so DAgger-trained weights are outside the 2021 "no
+interaction" track (plain HRM demos are within it: they stand in for the demonstrations the organisers gave).
+Two rounds with this HRM did not help (README, "DAgger with the HRM as the expert"); scripts/dagger_round.sh runs one.
 """
 from __future__ import annotations
 
@@ -36,7 +46,7 @@ def rollout(job: tuple) -> dict:
     expert's own action is kept as the label: the demos then show how the expert recovers from the small
     deviations a learned policy makes, instead of only the expert's own narrow path.
     """
-    env_id, level, policy_kind, noise = job
+    env_id, level, policy_kind, noise, learner_dir, beta = job
     import maniskill2021
     from maniskill2021.evaluation import load_policy
     from submission.layout import action_layout
@@ -45,9 +55,15 @@ def rollout(job: tuple) -> dict:
         _state["env"] = maniskill2021.make(env_id, obs_mode="pointcloud", split="train")
         _state["policy"] = load_policy(policy_kind, env_id)
         _state["env_id"] = env_id
-    env, policy = _state["env"], _state["policy"]
+        _state.pop("learner_key", None)
+    if _state.get("learner_key") != (env_id, learner_dir):  # a worker may serve runs with and without a learner
+        _state["learner"] = load_learner(env_id, learner_dir)
+        _state["learner_key"] = (env_id, learner_dir)
+    env, policy, learner = _state["env"], _state["policy"], _state["learner"]
     base = env.unwrapped
     policy.reset()
+    if learner is not None:
+        learner.reset()
     obs, info = env.reset(seed=level)
     states, actions, labels, agents, success = [base.get_state().numpy()[0]], [], [], [obs["agent"]], []
     done, terminated, truncated = False, False, False
@@ -55,9 +71,16 @@ def rollout(job: tuple) -> dict:
     # Finger commands are position targets held at +-1: noise there loosens grasps instead of teaching recovery.
     noisy = np.ones(action_layout(env_id).dim, dtype=np.float32)
     noisy[action_layout(env_id).finger_dims] = 0.0
+    mix_rng = np.random.RandomState(level + 1)
+    expert_gave_up = False
     while not done:
         label = np.asarray(policy.act(obs), dtype=np.float32)
-        if noise > 0:
+        if learner is not None and policy.status.get("failure"):
+            expert_gave_up = True  # its labels from here on are "stand still", not a correction
+            break
+        if learner is not None and mix_rng.rand() >= beta:
+            a = np.asarray(learner.act(obs), dtype=np.float32)
+        elif noise > 0:
             a = np.clip(label + noisy * noise_rng.normal(0, noise, label.shape), -1, 1).astype(np.float32)
         else:
             a = label
@@ -71,7 +94,16 @@ def rollout(job: tuple) -> dict:
     return {"level": level, "model_id": info["model_id"], "actions": np.stack(actions), "expert_actions": np.stack(labels),
             "env_states": np.stack(states),
             "agent": np.stack(agents), "success": np.array(success), "terminated": terminated, "truncated": truncated,
-            "eval_info": step_info["eval_info"]}
+            "eval_info": step_info["eval_info"] if actions else {}, "expert_gave_up": expert_gave_up}
+
+
+def load_learner(env_id: str, learner_dir):
+    """The IL members of a weights folder as the DAgger learner (None: the expert drives)."""
+    if learner_dir is None:
+        return None
+    from submission.learned.ensemble import EnsemblePolicy
+
+    return EnsemblePolicy(env_id, weights_dir=Path(learner_dir), kinds=["il"])
 
 
 def map_jobs(fn, jobs: list, args):
@@ -86,6 +118,16 @@ def map_jobs(fn, jobs: list, args):
     return map(fn, jobs)
 
 
+def check_levels(level_base: int, episodes: int) -> None:
+    """Demo levels must not be evaluation levels: a policy trained on the levels it is scored on would be scored
+    on its training data."""
+    from maniskill2021.evaluation.levels import SPLIT_LEVEL_BASE
+
+    lo, hi = min(SPLIT_LEVEL_BASE.values()), max(SPLIT_LEVEL_BASE.values()) + 1000
+    if level_base < hi and level_base + episodes > lo:
+        raise SystemExit(f"levels {level_base}..{level_base + episodes - 1} overlap the evaluation levels {lo}..{hi - 1}")
+
+
 def load_index(path: Path, env_id: str) -> dict:
     if path.exists():
         return json.loads(path.read_text())
@@ -98,20 +140,23 @@ def generate(args) -> None:
     import h5py
     from tqdm import tqdm
 
+    check_levels(args.level_base, args.episodes)
     args.out.mkdir(parents=True, exist_ok=True)
     index_path, h5_path = args.out / "trajectories.json", args.out / "trajectories.h5"
     index = load_index(index_path, args.env)
     tried = set(index["tried_levels"])
-    levels = [DEMO_LEVEL_BASE + i for i in range(args.episodes) if DEMO_LEVEL_BASE + i not in tried]
-    if index.get("noise", args.noise) != args.noise:
-        raise SystemExit(f"{index_path} was made with --noise {index['noise']}; resume with the same value")
-    index["noise"] = args.noise
-    jobs = [(args.env, lv, args.policy, args.noise) for lv in levels]
+    levels = [args.level_base + i for i in range(args.episodes) if args.level_base + i not in tried]
+    learner = None if args.learner is None else str(args.learner)
+    for key, value in (("noise", args.noise), ("learner", learner), ("beta", args.beta if learner else None)):
+        if index.get(key, value) != value:
+            raise SystemExit(f"{index_path} was made with --{key} {index[key]}; resume with the same value")
+        index[key] = value
+    jobs = [(args.env, lv, args.policy, args.noise, learner, args.beta) for lv in levels]
     results = map_jobs(rollout, jobs, args)
     with h5py.File(h5_path, "a") as h5:
         for r in tqdm(results, total=len(jobs), desc=f"demos {args.env}"):
             index["tried_levels"].append(r["level"])
-            if bool(r["success"][-1]):
+            if len(r["actions"]) and (learner is not None or bool(r["success"][-1])):
                 i = len(index["episodes"])
                 g = h5.create_group(f"traj_{i}")
                 for key in ("actions", "expert_actions", "env_states", "agent", "success"):
@@ -121,10 +166,12 @@ def generate(args) -> None:
                 index["episodes"].append({"episode_id": i, "episode_seed": r["level"], "control_mode": "ms1_2021",
                                           "reset_kwargs": {"seed": r["level"], "options": {"model_id": r["model_id"]}},
                                           "model_id": r["model_id"], "elapsed_steps": len(r["actions"]),
-                                          "info": {k: bool(v) for k, v in r["eval_info"].items()}})
+                                          "info": {k: bool(v) for k, v in r["eval_info"].items()},
+                                          "expert_gave_up": r["expert_gave_up"]})
             h5.flush()
             index_path.write_text(json.dumps(index, indent=1))
-    print(f"{len(index['episodes'])} successful of {len(index['tried_levels'])} tried; {h5_path}")
+    kept = "kept" if learner else "successful"
+    print(f"{len(index['episodes'])} {kept} of {len(index['tried_levels'])} tried; {h5_path}")
 
 
 SAMPLE_KEYS = ("xyz", "rgb", "seg", "valid", "agent", "action", "episode", "t")
@@ -221,6 +268,12 @@ def main(argv=None) -> int:
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--noise", type=float, default=0.0,
                    help="std of Gaussian noise added to the executed action; the label stays the expert's (DART)")
+    p.add_argument("--level-base", type=int, default=DEMO_LEVEL_BASE,
+                   help="first level; give each DAgger round its own (the evaluator uses 1000+ and 2000+)")
+    p.add_argument("--learner", type=Path, default=None, metavar="WEIGHTS_DIR",
+                   help="DAgger: the IL members in this folder drive, the HRM labels")
+    p.add_argument("--beta", type=float, default=0.0,
+                   help="DAgger: probability per step that the HRM's action is executed instead of the learner's")
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--ray", default=None, metavar="ADDRESS")
     p.add_argument("--convert", action="store_true", help="stage 2: replay states into point samples")

@@ -22,7 +22,8 @@ from _training import device_of, fit, load_samples, save_curve, split_episodes, 
 
 @dataclass
 class TrainDTArgs:
-    data: Path
+    data: tuple[Path, ...]
+    """samples.h5 files of one task from generate_demos.py --convert (the demos, plus any DAgger rounds)"""
     il: str
     """file name of the IL member in --out-dir to start from"""
     name: str = "dt.pt"
@@ -103,7 +104,7 @@ def train(args: TrainDTArgs) -> dict:
     write_history(history, args.run_dir / "history.jsonl")
     entry = save_member(net.cpu(), "dt", cfg.to_dict(), data.env_id, args.out_dir, args.name, {
         "val_loss": best, "init_from": args.il,
-        "dataset": {"path": str(args.data), "samples": len(data), "windows": int(len(tw)), "sha256": data.digest},
+        "dataset": {"path": [str(d) for d in args.data], "samples": len(data), "windows": int(len(tw)), "sha256": data.digest},
         "train_args": {k: str(v) for k, v in asdict(args).items()}})
     print(f"saved {args.out_dir / args.name} (best loss {best:.4f}); curves in {args.run_dir}")
     return entry

@@ -3,12 +3,16 @@
 
     python tools/train_il.py --data demos/OpenCabinetDrawer-v0/samples.h5 --iters 3000 --seed 0 \
         --out-dir weights --name drawer_il_s0.pt --run-dir runs/drawer_il_s0
+A DAgger round (see generate_demos.py) adds its samples file and fine-tunes the previous member:
+    python tools/train_il.py --data demos/OpenCabinetDrawer-v0/samples.h5 demos/OpenCabinetDrawer-v0-dagger1/samples.h5 \
+        --init drawer_il_s0.pt --name drawer_il_s0.pt --iters 1500 ...
 """
 from __future__ import annotations
 
 import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Optional
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -22,8 +26,8 @@ from _training import device_of, fit, load_samples, save_curve, split_episodes, 
 
 @dataclass
 class TrainILArgs:
-    data: Path
-    """samples.h5 from generate_demos.py --convert"""
+    data: tuple[Path, ...]
+    """samples.h5 files of one task from generate_demos.py --convert (the demos, plus any DAgger rounds)"""
     name: str = "il.pt"
     out_dir: Path = Path("weights")
     run_dir: Path = Path("runs/il")
@@ -49,11 +53,14 @@ class TrainILArgs:
     """feed the agent vector's velocity entries to the network (off: avoids copying the last action)"""
     frame: str = "robot"
     """"robot" (points in the mobile base's frame) or "world" (the 2021 observation as it is)"""
+    init: Optional[str] = None
+    """file name of an IL member in --out-dir to fine-tune (e.g. after a DAgger round): its network config and
+    agent statistics are kept, so --embed/--width/--layers/--heads/--frame/--state-velocities are ignored"""
 
 
 def train(args: TrainILArgs) -> dict:
     from submission.layout import action_layout, agent_layout
-    from submission.learned.checkpoints import save_member
+    from submission.learned.checkpoints import load_member, members_for, save_member
     from submission.learned.networks import ILConfig, ILNet, action_loss
 
     torch.manual_seed(args.seed)
@@ -61,12 +68,19 @@ def train(args: TrainILArgs) -> dict:
     data = load_samples(args.data, args.finger_lookahead)
     train_idx, val_idx = split_episodes(data.arrays["episode"], args.val_fraction, args.seed)
     n_arms = agent_layout(data.env_id).n_arms
-    cfg = ILConfig(agent_dim=agent_layout(data.env_id).dim, action_dim=action_layout(data.env_id).dim,
-                   n_masks=data.arrays["seg"].shape[-1], n_arms=n_arms, embed=args.embed, width=args.width,
-                   layers=args.layers, heads=args.heads, state_velocities=args.state_velocities, frame=args.frame)
     device = device_of(args.device)
-    net = ILNet(cfg)
-    net.set_agent_statistics(torch.from_numpy(data.arrays["agent"][train_idx]))
+    if args.init is not None:
+        entry = next((m for m in members_for(data.env_id, args.out_dir) if m["file"] == args.init), None)
+        if entry is None or entry["kind"] != "il":
+            raise SystemExit(f"no IL member {args.init!r} for {data.env_id} in {args.out_dir}/manifest.json")
+        cfg = ILConfig(**entry["config"])
+        net = load_member(entry, data.env_id, args.out_dir)
+    else:
+        cfg = ILConfig(agent_dim=agent_layout(data.env_id).dim, action_dim=action_layout(data.env_id).dim,
+                       n_masks=data.arrays["seg"].shape[-1], n_arms=n_arms, embed=args.embed, width=args.width,
+                       layers=args.layers, heads=args.heads, state_velocities=args.state_velocities, frame=args.frame)
+        net = ILNet(cfg)
+        net.set_agent_statistics(torch.from_numpy(data.arrays["agent"][train_idx]))
     net = net.to(device)
     opt = torch.optim.AdamW(net.parameters(), lr=args.lr, weight_decay=args.weight_decay)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, args.iters)
@@ -84,7 +98,7 @@ def train(args: TrainILArgs) -> dict:
     save_curve(history, args.run_dir / "loss.png", f"IL {data.env_id}")
     write_history(history, args.run_dir / "history.jsonl")
     entry = save_member(net.cpu(), "il", cfg.to_dict(), data.env_id, args.out_dir, args.name, {
-        "val_loss": best, "dataset": {"path": str(args.data), "samples": len(data), "train": int(len(train_idx)),
+        "val_loss": best, "init_from": args.init, "dataset": {"path": [str(d) for d in args.data], "samples": len(data), "train": int(len(train_idx)),
                                       "val": int(len(val_idx)), "sha256": data.digest},
         "train_args": {k: str(v) for k, v in asdict(args).items()}})
     print(f"saved {args.out_dir / args.name} (best {'validation' if len(val_idx) else 'train'} loss {best:.4f}); curves in {args.run_dir}")
