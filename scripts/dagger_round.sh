@@ -9,7 +9,7 @@ set -euo pipefail
 ENV_ID=${1:?usage: dagger_round.sh ENV_ID ROUND BETA}
 ROUND=${2:?round number, 1, 2, ...}
 BETA=${3:?probability per step that the HRM action is executed}
-PY=${PY:-.venv/bin/python}
+source "$(dirname "$0")/_common.sh"
 EPISODES=${EPISODES:-15}
 WORKERS=${WORKERS:-1}
 WEIGHTS=${WEIGHTS:-weights}
@@ -17,11 +17,7 @@ ITERS=${ITERS:-2000}
 DT_ITERS=${DT_ITERS:-1000}
 SEED=${SEED:-0}
 LOOKAHEAD=${LOOKAHEAD:-3}
-export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}
-SHORT=$(echo "$ENV_ID" | sed -E 's/-v[0-9]+$//; s/OpenCabinet//' | tr 'A-Z' 'a-z')
 IL=${SHORT}_il_s${SEED}.pt
-export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp/xdg-runtime-$(id -u)}
-mkdir -p "$XDG_RUNTIME_DIR"
 
 OUT=demos/$ENV_ID-dagger$ROUND
 $PY tools/generate_demos.py --env "$ENV_ID" --learner "$WEIGHTS" --beta "$BETA" --level-base $((6000 + 1000 * (ROUND - 1))) \

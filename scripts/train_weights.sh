@@ -6,19 +6,15 @@
 # ITERS/DT_ITERS and the widths.
 set -euo pipefail
 ENV_ID=${1:?usage: train_weights.sh ENV_ID}
-PY=${PY:-.venv/bin/python}
+source "$(dirname "$0")/_common.sh"
 DEMOS=${DEMOS:-50}
 NOISE=${NOISE:-0.0}
 WORKERS=${WORKERS:-2}
-export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}  # one thread per process: runs share the small CPU better
 ITERS=${ITERS:-3000}
 DT_ITERS=${DT_ITERS:-1000}
 SEED=${SEED:-0}
 LOOKAHEAD=${LOOKAHEAD:-3}  # steps; see README "Finger labels ahead"
-SHORT=$(echo "$ENV_ID" | sed -E 's/-v[0-9]+$//; s/OpenCabinet//' | tr 'A-Z' 'a-z')
 OUT=demos/$ENV_ID
-export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp/xdg-runtime-$(id -u)}
-mkdir -p "$XDG_RUNTIME_DIR"
 
 $PY tools/generate_demos.py --env "$ENV_ID" --episodes "$DEMOS" --noise "$NOISE" --workers "$WORKERS" --out "$OUT"
 $PY tools/generate_demos.py --env "$ENV_ID" --convert --workers "$WORKERS" --out "$OUT"

@@ -99,6 +99,17 @@ def load_samples(paths, finger_lookahead: int = 0) -> Samples:
     return Samples(arrays, env_ids[0], h.hexdigest())
 
 
+def load_il_member(file: str, task: str, weights_dir: Path):
+    """(manifest entry, network) of the IL member `file` of `task` in `weights_dir`: what the DT starts from and
+    what `train_il.py --init` fine-tunes. Exits with a message naming the manifest when there is none."""
+    from submission.learned.checkpoints import load_member, members_for
+
+    entry = next((m for m in members_for(task, weights_dir) if m["file"] == file), None)
+    if entry is None or entry["kind"] != "il":
+        raise SystemExit(f"no IL member {file!r} for {task} in {weights_dir}/manifest.json")
+    return entry, load_member(entry, task, weights_dir)
+
+
 def split_episodes(episode: np.ndarray, val_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """Index arrays (train, val), split by whole episodes so validation frames are from unseen episodes."""
     ids = np.unique(episode)

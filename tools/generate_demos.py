@@ -40,7 +40,8 @@ _state: dict = {}
 
 
 def rollout(job: tuple) -> dict:
-    """One HRM episode on a train object; returns its arrays (kept by the caller only if successful).
+    """One episode on a train object; returns its arrays. The HRM drives (plain demos: kept by the caller only if
+    successful) or, with a learner (DAgger), shadows it and labels every step (kept whatever the outcome).
 
     With noise > 0 the executed action is the expert's plus Gaussian noise (DART, Laskey et al. 2017) while the
     expert's own action is kept as the label: the demos then show how the expert recovers from the small
@@ -55,7 +56,6 @@ def rollout(job: tuple) -> dict:
         _state["env"] = maniskill2021.make(env_id, obs_mode="pointcloud", split="train")
         _state["policy"] = load_policy(policy_kind, env_id)
         _state["env_id"] = env_id
-        _state.pop("learner_key", None)
     if _state.get("learner_key") != (env_id, learner_dir):  # a worker may serve runs with and without a learner
         _state["learner"] = load_learner(env_id, learner_dir)
         _state["learner_key"] = (env_id, learner_dir)
@@ -69,8 +69,9 @@ def rollout(job: tuple) -> dict:
     done, terminated, truncated = False, False, False
     noise_rng = np.random.RandomState(level)
     # Finger commands are position targets held at +-1: noise there loosens grasps instead of teaching recovery.
-    noisy = np.ones(action_layout(env_id).dim, dtype=np.float32)
-    noisy[action_layout(env_id).finger_dims] = 0.0
+    layout = action_layout(env_id)
+    noisy = np.ones(layout.dim, dtype=np.float32)
+    noisy[layout.finger_dims] = 0.0
     mix_rng = np.random.RandomState(level + 1)
     expert_gave_up = False
     while not done:
@@ -91,7 +92,9 @@ def rollout(job: tuple) -> dict:
         agents.append(obs["agent"])
         success.append(step_info["eval_info"]["success"])
         done = terminated or truncated
-    return {"level": level, "model_id": info["model_id"], "actions": np.stack(actions), "expert_actions": np.stack(labels),
+    # reshape, not stack: an expert that gives up at once leaves zero steps
+    return {"level": level, "model_id": info["model_id"], "actions": np.asarray(actions, np.float32).reshape(-1, layout.dim),
+            "expert_actions": np.asarray(labels, np.float32).reshape(-1, layout.dim),
             "env_states": np.stack(states),
             "agent": np.stack(agents), "success": np.array(success), "terminated": terminated, "truncated": truncated,
             "eval_info": step_info["eval_info"] if actions else {}, "expert_gave_up": expert_gave_up}

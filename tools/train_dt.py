@@ -17,7 +17,7 @@ sys.path.insert(0, str(ROOT / "tools"))
 import numpy as np
 import torch
 
-from _training import device_of, fit, load_samples, save_curve, split_episodes, subsample_points, write_history
+from _training import device_of, fit, load_il_member, load_samples, save_curve, split_episodes, subsample_points, write_history
 
 
 @dataclass
@@ -58,15 +58,12 @@ def windows(episode: np.ndarray, t: np.ndarray, idx: np.ndarray, k: int) -> np.n
 
 
 def train(args: TrainDTArgs) -> dict:
-    from submission.learned.checkpoints import load_member, members_for, save_member
+    from submission.learned.checkpoints import save_member
     from submission.learned.networks import DTConfig, DTNet, ILConfig, action_loss
 
     torch.manual_seed(args.seed)
     data = load_samples(args.data, args.finger_lookahead)
-    il_entry = next((m for m in members_for(data.env_id, args.out_dir) if m["file"] == args.il), None)
-    if il_entry is None or il_entry["kind"] != "il":
-        raise SystemExit(f"no IL member {args.il!r} for {data.env_id} in {args.out_dir}/manifest.json")
-    il = load_member(il_entry, data.env_id, args.out_dir)
+    il_entry, il = load_il_member(args.il, data.env_id, args.out_dir)
     cfg = DTConfig(il=ILConfig(**il_entry["config"]), context=args.context, residual_from_il=args.residual_from_il)
     device = device_of(args.device)
     net = DTNet(cfg, il).to(device)

@@ -21,7 +21,7 @@ sys.path.insert(0, str(ROOT / "tools"))
 import numpy as np
 import torch
 
-from _training import device_of, fit, load_samples, save_curve, split_episodes, subsample_points, write_history
+from _training import device_of, fit, load_il_member, load_samples, save_curve, split_episodes, subsample_points, write_history
 
 
 @dataclass
@@ -60,7 +60,7 @@ class TrainILArgs:
 
 def train(args: TrainILArgs) -> dict:
     from submission.layout import action_layout, agent_layout
-    from submission.learned.checkpoints import load_member, members_for, save_member
+    from submission.learned.checkpoints import save_member
     from submission.learned.networks import ILConfig, ILNet, action_loss
 
     torch.manual_seed(args.seed)
@@ -70,11 +70,8 @@ def train(args: TrainILArgs) -> dict:
     n_arms = agent_layout(data.env_id).n_arms
     device = device_of(args.device)
     if args.init is not None:
-        entry = next((m for m in members_for(data.env_id, args.out_dir) if m["file"] == args.init), None)
-        if entry is None or entry["kind"] != "il":
-            raise SystemExit(f"no IL member {args.init!r} for {data.env_id} in {args.out_dir}/manifest.json")
+        entry, net = load_il_member(args.init, data.env_id, args.out_dir)
         cfg = ILConfig(**entry["config"])
-        net = load_member(entry, data.env_id, args.out_dir)
     else:
         cfg = ILConfig(agent_dim=agent_layout(data.env_id).dim, action_dim=action_layout(data.env_id).dim,
                        n_masks=data.arrays["seg"].shape[-1], n_arms=n_arms, embed=args.embed, width=args.width,

@@ -69,8 +69,8 @@ def build_network(kind: str, config: dict):
     if kind == "il":
         return ILNet(ILConfig(**config))
     if kind == "dt":
-        return DTNet(DTConfig(il=ILConfig(**config["il"]), context=config["context"], heads=config["heads"], layers=config["layers"],
-                              residual_from_il=config.get("residual_from_il", False)))
+        # fields a config predates take DTConfig's defaults (they keep the behaviour the old checkpoint had)
+        return DTNet(DTConfig(il=ILConfig(**config["il"]), **{k: v for k, v in config.items() if k != "il"}))
     raise WeightsError(f"unknown member kind {kind!r}; expected one of {KINDS}")
 
 
