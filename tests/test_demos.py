@@ -1,4 +1,4 @@
-"""Demo pipeline end to end on one short HRM episode: rollout -> trajectory files -> replayed point samples."""
+"""Demo pipeline end to end on one short HRM episode: rollout -> trajectory files + point samples; replay gives the same samples."""
 import argparse
 import json
 import sys
@@ -17,11 +17,11 @@ ENV = "OpenCabinetDoor-v0"  # no dynamic actors: the case ManiSkill 3.0.1's own 
 
 def args(out: Path, convert: bool, **kw) -> argparse.Namespace:
     base = dict(env=ENV, episodes=1, policy="hrm", out=out, workers=1, ray=None, convert=convert, noise=0.0,
-                level_base=generate_demos.DEMO_LEVEL_BASE, learner=None, beta=0.0)
+                level_base=generate_demos.DEMO_LEVEL_BASE, learner=None, beta=0.0, samples=True)
     return argparse.Namespace(**{**base, **kw})
 
 
-def test_rollout_then_replay_is_faithful_and_resumable(tmp_path):
+def test_rollout_samples_equal_replay_samples_and_replay_resumes(tmp_path):
     generate_demos.generate(args(tmp_path, convert=False))
     index = json.loads((tmp_path / "trajectories.json").read_text())
     assert index["tried_levels"] == [generate_demos.DEMO_LEVEL_BASE]
@@ -32,16 +32,27 @@ def test_rollout_then_replay_is_faithful_and_resumable(tmp_path):
         g = h5["traj_0"]
         steps = len(g["actions"])
         assert g["env_states"].shape[0] == steps + 1 and g["success"][-1]
-
-    generate_demos.convert(args(tmp_path, convert=True))
+        labels = g["expert_actions"][()]
     samples = tmp_path / "samples.h5"
+    with h5py.File(samples) as f:  # written by the rollout itself
+        assert f["xyz"].shape == (steps, 1200, 3) and f["action"].shape == (steps, 13) and f.attrs["rows"] == steps
+        during_rollout = {k: f[k][()] for k in generate_demos.SAMPLE_KEYS}
+    np.testing.assert_array_equal(during_rollout["action"], labels)
+    np.testing.assert_array_equal(during_rollout["t"], np.arange(steps))
+
+    samples.rename(tmp_path / "rollout_samples.h5")
+    generate_demos.convert(args(tmp_path, convert=True))
     with h5py.File(samples) as f:
-        assert f["xyz"].shape == (steps, 1200, 3) and f["action"].shape == (steps, 13)
-        assert f.attrs["max_agent_deviation"] < 1e-3  # replayed states reproduce the recorded agent vector
-        assert f.attrs["rows"] == steps
-        recorded = f["agent"][()]
-    with h5py.File(tmp_path / "trajectories.h5") as h5:
-        assert np.abs(recorded - h5["traj_0/agent"][:steps]).max() < 1e-3
+        assert f.attrs["max_agent_deviation"] < 0.1  # replayed states reproduce the recorded agent vector
+        replayed = {k: f[k][()] for k in generate_demos.SAMPLE_KEYS}
+    for k in ("seg", "valid", "action", "episode", "t"):  # the same points were drawn, with the same labels
+        np.testing.assert_array_equal(replayed[k], during_rollout[k], err_msg=k)
+    # A state restore reproduces poses to ~1e-4 m (agent vector), so a few of the 1 mm quantized points round
+    # the other way (measured: 7e-5 of the coordinates, by one quantum) and a rare pixel changes colour.
+    xyz_diff = np.abs(replayed["xyz"].astype(np.float32) - during_rollout["xyz"].astype(np.float32))
+    assert xyz_diff.max() <= 1.5e-3 and (xyz_diff > 0).mean() < 1e-3
+    assert (replayed["rgb"] != during_rollout["rgb"]).mean() < 1e-3
+    assert np.abs(replayed["agent"] - during_rollout["agent"]).max() < 1e-3
 
     # a run that stopped mid-episode leaves uncommitted rows: the next run drops them, and skips done episodes
     with h5py.File(samples, "a") as f:

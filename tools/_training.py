@@ -180,7 +180,115 @@ def fit(net, opt, train_loss_fn, val_loss_fn, iters: int, eval_every: int, desc:
             with torch.no_grad():
                 val = val_loss_fn()
             history.append({"iter": it, "train_loss": float(loss.detach()), "val_loss": val, "seconds": timer()})
-            score = val if val is not None else float(loss)
+            score = val if val is not None else float(loss.detach())
             if score < best:
                 best, best_state = score, {k: v.detach().cpu().clone() for k, v in net.state_dict().items()}
     return history, best, best_state
+
+
+# ---- chunk policies (submission/learned/chunked.py) ----
+
+@dataclass
+class ChunkData:
+    """Samples plus what the chunk policies train on, precomputed once per row: the observation frames, and the
+    next `chunk` plan rows expressed in the row's own twist frames, with their validity and finger weights."""
+    samples: Samples
+    frames: np.ndarray  # (M, F, 4, 4)
+    targets: np.ndarray  # (M, chunk, C)
+    fingers: np.ndarray  # (M, chunk, n_arms) 1 = open
+    finger_weights: np.ndarray  # (M, chunk, n_arms)
+    valid: np.ndarray  # (M, chunk)
+
+    def __len__(self):
+        return len(self.samples)
+
+    def batch(self, idx: np.ndarray) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
+        xs, _ = self.samples.batch(idx)
+        xs.append(torch.from_numpy(self.frames[idx]))
+        ys = [torch.from_numpy(a[idx].astype(np.float32)) for a in (self.targets, self.fingers, self.finger_weights)]
+        ys.append(torch.from_numpy(self.valid[idx]))
+        return xs, ys
+
+
+def prepare_chunk_data(samples: Samples, plan, chunk: int, frame_set: str, finger_switch_weight: float) -> ChunkData:
+    from tqdm import tqdm
+
+    from submission.learned.action_codec import chunk_rows, switch_weights
+    from submission.learned.frames import observation_frames
+    from submission.learned.sampler import mask_names
+
+    a = samples.arrays
+    names = mask_names(samples.env_id)
+    m = len(samples)
+    frames, world, fingers, rotations = [], [], [], []
+    for i in tqdm(range(m), desc="frames and plan labels", mininterval=5):
+        row = {"xyz": a["xyz"][i].astype(np.float32), "seg": a["seg"][i], "valid": a["valid"][i], "agent": a["agent"][i]}
+        frames.append(observation_frames(row, names, samples.env_id, frame_set))
+        cont, fing = plan.world_plan(a["agent"][i], a["action"][i])
+        world.append(cont)
+        fingers.append(fing)
+        rotations.append(plan.twist_rotations(a["agent"][i]))
+    world, fingers = np.stack(world), np.stack(fingers)
+    rows = chunk_rows(a["episode"], a["t"], chunk)
+    safe = np.where(rows >= 0, rows, np.arange(m)[:, None])
+    targets = np.stack([plan.express(world[safe[i]], rotations[i]) for i in range(m)]).astype(np.float32)
+    return ChunkData(samples, np.stack(frames), targets, fingers[safe].astype(np.float32),
+                     switch_weights(fingers, safe, finger_switch_weight).astype(np.float32), rows >= 0)
+
+
+def save_training_state(path: Path, state: dict) -> None:
+    """Atomically: a run killed while writing keeps its previous checkpoint."""
+    tmp = path.with_suffix(".tmp")
+    torch.save(state, tmp)
+    tmp.replace(path)
+
+
+def fit_resumable(net, opt, sched, train_loss_fn, val_loss_fn, iters: int, eval_every: int, checkpoint: Path,
+                  resume: bool, rng: np.random.RandomState, desc: str, clip: float = 1.0,
+                  stop_after: float | None = None):
+    """The chunk trainers' loop: like `fit`, and every `eval_every` iterations the whole training state (network,
+    optimizer, schedule, sampling RNG, history, best state) goes to `checkpoint`; with `resume` a run continues
+    from there, so a training can span sessions that end its process. `stop_after` (seconds) ends this run at
+    the first checkpoint past that time. Returns (history, best score, best state, finished)."""
+    from tqdm import trange
+
+    history, best, best_state, start, timer = [], float("inf"), None, 0, Timer()
+    if resume and checkpoint.exists():
+        state = torch.load(checkpoint, map_location="cpu", weights_only=False)
+        net.load_state_dict(state["net"])
+        opt.load_state_dict(state["opt"])
+        sched.load_state_dict(state["sched"])
+        rng.set_state(state["rng"])
+        torch.set_rng_state(state["torch_rng"])
+        history, best, best_state, start = state["history"], state["best"], state["best_state"], state["iter"]
+        print(f"resuming {checkpoint} at iteration {start}")
+    elapsed = history[-1]["seconds"] if history else 0.0
+    for it in trange(start + 1, iters + 1, desc=desc, initial=start, total=iters):
+        net.train()
+        loss = train_loss_fn()
+        opt.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(net.parameters(), clip)
+        opt.step()
+        sched.step()
+        if it % eval_every == 0 or it == iters:
+            net.eval()
+            with torch.no_grad():
+                val = val_loss_fn()
+            history.append({"iter": it, "train_loss": float(loss.detach()), "val_loss": val, "seconds": elapsed + timer()})
+            score = val if val is not None else float(loss.detach())
+            if score < best:
+                best, best_state = score, {k: v.detach().cpu().clone() for k, v in net.state_dict().items()}
+            save_training_state(checkpoint, {"net": net.state_dict(), "opt": opt.state_dict(), "sched": sched.state_dict(),
+                                             "rng": rng.get_state(), "torch_rng": torch.get_rng_state(), "history": history,
+                                             "best": best, "best_state": best_state, "iter": it})
+            if stop_after is not None and timer() >= stop_after and it < iters:
+                print(f"stopping at iteration {it} of {iters} after {timer():.0f} s; continue with --resume")
+                return history, best, best_state, False
+    if best_state is None:  # no iteration ran (iters 0): the network as it starts
+        net.eval()
+        with torch.no_grad():
+            val = val_loss_fn()
+        best = val if val is not None else float("nan")
+        best_state = {k: v.detach().cpu().clone() for k, v in net.state_dict().items()}
+    return history, best, best_state, True

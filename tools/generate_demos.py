@@ -4,9 +4,12 @@
 1. Roll the HRM out on TRAIN objects only and keep the successful episodes in ManiSkill3's trajectory format:
    OUT/trajectories.h5 (traj_<i>/actions, env_states, agent, success, terminated, truncated) and
    OUT/trajectories.json (env_info, and per episode its reset kwargs: seed and model id, elapsed steps, info).
+   The rollout renders every observation anyway, so it also stores the fixed-size point samples of each kept
+   episode (the same sampler as inference: 1200 points, per-mask quotas) with the agent vector and the label
+   in OUT/samples.h5: one demo costs one rendered episode.
        python tools/generate_demos.py --env OpenCabinetDrawer-v0 --episodes 40 --out demos/OpenCabinetDrawer-v0
-2. Render observations by replaying the recorded env states and store fixed-size point samples (the same
-   sampler as inference: 1200 points, per-mask quotas) with the agent vector and the action:
+2. Optional: re-render the samples by replaying the recorded env states (e.g. for trajectories recorded with
+   --no-samples, or after the sampler changed); gives the same rows as stage 1 for the same episode:
        python tools/generate_demos.py --env OpenCabinetDrawer-v0 --convert --out demos/OpenCabinetDrawer-v0
 
 Demo levels are 5000+i (the evaluator uses 1000+i and 2000+i). --workers N processes or --ray ADDRESS, in both stages; both resume where a run stopped.
@@ -28,6 +31,7 @@ import argparse
 import json
 import multiprocessing as mp
 import sys
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -47,7 +51,7 @@ def rollout(job: tuple) -> dict:
     expert's own action is kept as the label: the demos then show how the expert recovers from the small
     deviations a learned policy makes, instead of only the expert's own narrow path.
     """
-    env_id, level, policy_kind, noise, learner_dir, beta = job
+    env_id, level, policy_kind, noise, learner_dir, beta, with_samples = job
     import maniskill2021
     from maniskill2021.evaluation import load_policy
     from submission.layout import action_layout
@@ -74,11 +78,14 @@ def rollout(job: tuple) -> dict:
     noisy[layout.finger_dims] = 0.0
     mix_rng = np.random.RandomState(level + 1)
     expert_gave_up = False
+    sampler = EpisodeSampler(env_id, level) if with_samples else None
     while not done:
         label = np.asarray(policy.act(obs), dtype=np.float32)
         if learner is not None and policy.status.get("failure"):
             expert_gave_up = True  # its labels from here on are "stand still", not a correction
             break
+        if sampler is not None:
+            sampler.add(obs, label)
         if learner is not None and mix_rng.rand() >= beta:
             a = np.asarray(learner.act(obs), dtype=np.float32)
         elif noise > 0:
@@ -97,7 +104,8 @@ def rollout(job: tuple) -> dict:
             "expert_actions": np.asarray(labels, np.float32).reshape(-1, layout.dim),
             "env_states": np.stack(states),
             "agent": np.stack(agents), "success": np.array(success), "terminated": terminated, "truncated": truncated,
-            "eval_info": step_info["eval_info"] if actions else {}, "expert_gave_up": expert_gave_up}
+            "eval_info": step_info["eval_info"] if actions else {}, "expert_gave_up": expert_gave_up,
+            "samples": sampler.arrays() if sampler is not None else None}
 
 
 def load_learner(env_id: str, learner_dir):
@@ -154,8 +162,10 @@ def generate(args) -> None:
         if index.get(key, value) != value:
             raise SystemExit(f"{index_path} was made with --{key} {index[key]}; resume with the same value")
         index[key] = value
-    jobs = [(args.env, lv, args.policy, args.noise, learner, args.beta) for lv in levels]
+    jobs = [(args.env, lv, args.policy, args.noise, learner, args.beta, args.samples) for lv in levels]
     results = map_jobs(rollout, jobs, args)
+    samples = SampleFile(args.out / "samples.h5", args.env) if args.samples else None
+    start = time.perf_counter()
     with h5py.File(h5_path, "a") as h5:
         for r in tqdm(results, total=len(jobs), desc=f"demos {args.env}"):
             index["tried_levels"].append(r["level"])
@@ -171,14 +181,48 @@ def generate(args) -> None:
                                           "model_id": r["model_id"], "elapsed_steps": len(r["actions"]),
                                           "info": {k: bool(v) for k, v in r["eval_info"].items()},
                                           "expert_gave_up": r["expert_gave_up"]})
+                h5.flush()
+                if samples is not None:  # after the trajectory, so a sample row never lacks its trajectory
+                    samples.add(i, {**r["samples"], "episode": np.full(len(r["actions"]), i, np.int32)})
             h5.flush()
             index_path.write_text(json.dumps(index, indent=1))
+    if samples is not None:
+        samples.close()
+    seconds = time.perf_counter() - start
     kept = "kept" if learner else "successful"
-    print(f"{len(index['episodes'])} {kept} of {len(index['tried_levels'])} tried; {h5_path}")
+    per_try = f"; {seconds / len(jobs):.1f} s per tried episode over {args.workers} worker(s)" if jobs else ""
+    print(f"{len(index['episodes'])} {kept} of {len(index['tried_levels'])} tried; {h5_path}{per_try}")
 
 
 SAMPLE_KEYS = ("xyz", "rgb", "seg", "valid", "agent", "action", "episode", "t")
 COMPRESSED = ("xyz", "rgb", "seg")
+
+
+class EpisodeSampler:
+    """The sample rows of one episode, in the stored dtypes. Seeded by the episode's level, so the rows depend
+    only on the observations: a rollout and a replay of the same episode give the same rows."""
+
+    def __init__(self, env_id: str, level: int):
+        self.env_id = env_id
+        self.rng = np.random.RandomState(level)
+        self.cols = {k: [] for k in SAMPLE_KEYS if k != "episode"}
+
+    def add(self, obs: dict, label: np.ndarray) -> None:
+        from submission.learned.sampler import sample_observation
+
+        s = sample_observation(obs, self.env_id, self.rng)
+        self.cols["xyz"].append(s["xyz"].astype(np.float16))
+        self.cols["rgb"].append((s["rgb"] * 255).round().astype(np.uint8))
+        for k in ("seg", "valid", "agent"):
+            self.cols[k].append(s[k])
+        self.cols["action"].append(np.asarray(label, np.float32))
+        self.cols["t"].append(np.int32(len(self.cols["t"])))
+
+    def arrays(self, episode_id: int | None = None) -> dict:
+        out = {k: np.stack(v) for k, v in self.cols.items()} if self.cols["t"] else {}
+        if out and episode_id is not None:
+            out["episode"] = np.full(len(out["t"]), episode_id, np.int32)
+        return out
 
 
 def replay(job: tuple[str, Path, dict]) -> dict:
@@ -187,7 +231,6 @@ def replay(job: tuple[str, Path, dict]) -> dict:
     import h5py
 
     import maniskill2021
-    from submission.learned.sampler import sample_observation
 
     if _state.get("replay_env_id") != env_id:
         _state["replay_env"] = maniskill2021.make(env_id, obs_mode="pointcloud", split="train")
@@ -200,22 +243,14 @@ def replay(job: tuple[str, Path, dict]) -> dict:
         states, agents = g["env_states"][()], g["agent"][()]
         actions = g["expert_actions"][()] if "expert_actions" in g else g["actions"][()]
     env.reset(**ep["reset_kwargs"])
-    rng = np.random.RandomState(ep["episode_seed"])  # the sample of an episode does not depend on the worker
-    cols = {k: [] for k in SAMPLE_KEYS}
+    sampler = EpisodeSampler(env_id, ep["episode_seed"])  # the sample of an episode does not depend on the worker
     max_dev = 0.0
     for t in range(len(actions)):
         base.set_flat_state(states[t])
         obs = base.get_obs()
         max_dev = max(max_dev, float(np.abs(obs["agent"] - agents[t]).max()))
-        s = sample_observation(obs, env_id, rng)
-        cols["xyz"].append(s["xyz"].astype(np.float16))
-        cols["rgb"].append((s["rgb"] * 255).round().astype(np.uint8))
-        for k in ("seg", "valid", "agent"):
-            cols[k].append(s[k])
-        cols["action"].append(actions[t])
-        cols["episode"].append(np.int32(ep["episode_id"]))
-        cols["t"].append(np.int32(t))
-    return {"episode_id": ep["episode_id"], "max_dev": max_dev, "arrays": {k: np.stack(v) for k, v in cols.items()}}
+        sampler.add(obs, actions[t])
+    return {"episode_id": ep["episode_id"], "max_dev": max_dev, "arrays": sampler.arrays(ep["episode_id"])}
 
 
 def append_episode(f, arrays: dict) -> None:
@@ -230,37 +265,58 @@ def append_episode(f, arrays: dict) -> None:
             d[-len(v):] = v
 
 
+class SampleFile:
+    """OUT/samples.h5, committed episode by episode (attrs `rows`, `converted_episodes`), so a run that stops
+    mid-write loses at most the episode it was writing; both stages append to it the same way."""
+
+    def __init__(self, path: Path, env_id: str):
+        import h5py
+
+        from submission.learned.sampler import mask_names
+
+        self.f = h5py.File(path, "a")
+        self.done = set(json.loads(self.f.attrs.get("converted_episodes", "[]")))
+        committed = int(self.f.attrs.get("rows", 0))
+        for k in SAMPLE_KEYS:  # drop rows of an episode that was being written when a run stopped
+            if k in self.f and self.f[k].shape[0] != committed:
+                self.f[k].resize(committed, axis=0)
+        self.f.attrs["env_id"] = env_id
+        self.f.attrs["mask_names"] = json.dumps(mask_names(env_id))
+
+    def add(self, episode_id: int, arrays: dict, max_dev: float | None = None) -> None:
+        if episode_id in self.done:
+            return
+        append_episode(self.f, arrays)
+        self.done.add(episode_id)
+        if max_dev is not None:
+            self.f.attrs["max_agent_deviation"] = max(float(self.f.attrs.get("max_agent_deviation", 0.0)), max_dev)
+        self.f.attrs["converted_episodes"] = json.dumps(sorted(self.done))
+        self.f.attrs["rows"] = self.rows
+        self.f.flush()
+
+    @property
+    def rows(self) -> int:
+        return self.f["action"].shape[0] if "action" in self.f else 0
+
+    def close(self) -> None:
+        self.f.close()
+
+
 def convert(args) -> None:
     """Replay env states, render point clouds, sample 1200 points per step; resumable per episode."""
-    import h5py
     from tqdm import tqdm
 
-    from submission.learned.sampler import mask_names
-
     index = json.loads((args.out / "trajectories.json").read_text())
-    out = args.out / "samples.h5"
-    with h5py.File(out, "a") as f:
-        done = set(json.loads(f.attrs.get("converted_episodes", "[]")))
-        committed = int(f.attrs.get("rows", 0))
-        for k in SAMPLE_KEYS:  # drop rows of an episode that was being written when a run stopped
-            if k in f and f[k].shape[0] != committed:
-                f[k].resize(committed, axis=0)
-        todo = [ep for ep in index["episodes"] if ep["episode_id"] not in done]
+    out = SampleFile(args.out / "samples.h5", args.env)
+    try:
+        todo = [ep for ep in index["episodes"] if ep["episode_id"] not in out.done]
         jobs = [(args.env, args.out, ep) for ep in todo]
-        results = map_jobs(replay, jobs, args)
-        f.attrs["env_id"] = args.env
-        f.attrs["mask_names"] = json.dumps(mask_names(args.env))
-        max_dev = float(f.attrs.get("max_agent_deviation", 0.0))
-        for r in tqdm(results, total=len(jobs), desc=f"replay {args.env}"):
-            append_episode(f, r["arrays"])
-            done.add(r["episode_id"])
-            max_dev = max(max_dev, r["max_dev"])
-            f.attrs["converted_episodes"] = json.dumps(sorted(done))
-            f.attrs["max_agent_deviation"] = max_dev
-            f.attrs["rows"] = f["action"].shape[0]
-            f.flush()
-        n = f["action"].shape[0] if "action" in f else 0
-    print(f"{n} samples from {len(done)} episodes -> {out}; replayed agent vector vs recorded: max deviation {max_dev:.2e}")
+        for r in tqdm(map_jobs(replay, jobs, args), total=len(jobs), desc=f"replay {args.env}"):
+            out.add(r["episode_id"], r["arrays"], r["max_dev"])
+        n, done, max_dev = out.rows, len(out.done), float(out.f.attrs.get("max_agent_deviation", 0.0))
+    finally:
+        out.close()
+    print(f"{n} samples from {done} episodes -> {args.out / 'samples.h5'}; replayed agent vector vs recorded: max deviation {max_dev:.2e}")
 
 
 def main(argv=None) -> int:
@@ -279,6 +335,8 @@ def main(argv=None) -> int:
                    help="DAgger: probability per step that the HRM's action is executed instead of the learner's")
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--ray", default=None, metavar="ADDRESS")
+    p.add_argument("--no-samples", dest="samples", action="store_false",
+                   help="stage 1 records trajectories only (no point samples in OUT/samples.h5)")
     p.add_argument("--convert", action="store_true", help="stage 2: replay states into point samples")
     args = p.parse_args(argv)
     convert(args) if args.convert else generate(args)

@@ -66,6 +66,13 @@ def write_entry(weights_dir: Path, entry: dict) -> None:
 
 
 def build_network(kind: str, config: dict):
+    if config.get("arch") == "chunk":  # the frame-mixing chunk members (chunked.py)
+        from .chunked import ChunkConfig, ChunkDTConfig, ChunkDTNet, ChunkILNet
+
+        if kind == "il":
+            return ChunkILNet(ChunkConfig.from_dict(config))
+        if kind == "dt":
+            return ChunkDTNet(ChunkDTConfig.from_dict(config))
     if kind == "il":
         return ILNet(ILConfig(**config))
     if kind == "dt":

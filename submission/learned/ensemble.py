@@ -1,4 +1,10 @@
-"""The learned policy: late fusion (the mean action) of the IL and DT members listed in weights/manifest.json."""
+"""The learned policy: late fusion of the IL and DT members listed in weights/manifest.json.
+
+Chunk members (chunked.py) each predict the next steps' plan rows; the members' predictions are averaged, and
+overlapping predictions for the current step are averaged again over time (temporal ensembling) before the
+row becomes a 2021 action. Members of the first form (networks.py) predict one action, averaged over members.
+A task's members must all be of one form and, for chunk members, predict in one plan space.
+"""
 from __future__ import annotations
 
 from collections import deque
@@ -8,8 +14,10 @@ import numpy as np
 import torch
 
 from ..layout import action_layout, task_name
+from .action_codec import TemporalEnsemble
 from .checkpoints import WEIGHTS_DIR, WeightsError, load_member, members_for
-from .sampler import sample_observation
+from .frames import observation_frames
+from .sampler import mask_names, sample_observation
 
 # One intra-op thread: measured 6 ms per IL forward pass, against hundreds of ms when torch's thread pool
 # competes with the renderer's threads on a small CPU.
@@ -33,6 +41,11 @@ class EnsemblePolicy:
             which = "" if kinds is None else f" of kind {'/'.join(kinds)}"
             raise WeightsError(f"{Path(weights_dir) / 'manifest.json'} lists no members{which} for {self.task}")
         self.members = [(e, load_member(e, self.task, weights_dir)) for e in entries]
+        self.chunked = check_compatible(self.members, weights_dir)
+        if self.chunked:
+            cfg = chunk_config(self.members[0][1])
+            self.plan, self.frame_set, self.ensemble = cfg.plan, cfg.frame_set, TemporalEnsemble(cfg.chunk)
+            self.mask_names = mask_names(env_name)
         self.seed = seed
         self.reset()
 
@@ -42,10 +55,15 @@ class EnsemblePolicy:
         # instead of re-running the point network over the whole window.
         self.feature_history = [deque(maxlen=e["config"]["context"]) if e["kind"] == "dt" else None
                                 for e, _ in self.members]
+        if self.chunked:
+            self.ensemble.reset()
 
     @torch.inference_mode()
     def act(self, obs) -> np.ndarray:
-        batch = to_batch(sample_observation(obs, self.env_name, self.rng))
+        sample = sample_observation(obs, self.env_name, self.rng)
+        if self.chunked:
+            return self.act_chunked(sample)
+        batch = to_batch(sample)
         actions = []
         for (entry, net), history in zip(self.members, self.feature_history):
             if entry["kind"] == "il":
@@ -54,3 +72,40 @@ class EnsemblePolicy:
                 history.append(net.il.features(*batch)[0])
                 actions.append(net.from_features(torch.stack(list(history))[None])[0, -1])
         return torch.stack(actions).mean(0).numpy().astype(np.float32)
+
+    def act_chunked(self, sample: dict) -> np.ndarray:
+        frames = observation_frames(sample, self.mask_names, self.env_name, self.frame_set)
+        batch = to_batch(sample) + [torch.from_numpy(frames)[None]]
+        conts, probs = [], []
+        for (entry, net), history in zip(self.members, self.feature_history):
+            if entry["kind"] == "il":
+                raw = net(*batch)[0]
+            else:
+                history.append(net.il.frame_features(*batch)[0])
+                raw = net.from_features(torch.stack(list(history))[None])[0, -1]
+            cont, prob = net.split(raw)
+            conts.append(cont.double().numpy())
+            probs.append(prob.double().numpy())
+        agent = sample["agent"]
+        world = self.plan.express(np.mean(conts, 0), self.plan.twist_rotations(agent), to_world=True)
+        self.ensemble.add(world, np.mean(probs, 0))
+        cont, prob = self.ensemble.current()
+        return self.plan.action(agent, cont, prob)
+
+
+def chunk_config(net):
+    return net.cfg if hasattr(net.cfg, "chunk") else net.cfg.il
+
+
+def check_compatible(members: list, weights_dir) -> bool:
+    """True when the members are chunk members predicting in one plan space; an error naming the files when
+    the manifest mixes forms or plan spaces (their actions cannot be averaged)."""
+    chunked = [e.get("config", {}).get("arch") == "chunk" for e, _ in members]
+    files = [e["file"] for e, _ in members]
+    if any(chunked) and not all(chunked):
+        raise WeightsError(f"{weights_dir}: members {files} mix chunk and single-step networks; disable one form")
+    if all(chunked):
+        spaces = {(chunk_config(n).plan, chunk_config(n).chunk, chunk_config(n).frame_set) for _, n in members}
+        if len(spaces) > 1:
+            raise WeightsError(f"{weights_dir}: members {files} predict in different plan spaces {sorted(map(str, spaces))}")
+    return all(chunked)

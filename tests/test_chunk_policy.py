@@ -1,0 +1,240 @@
+"""The chunk policies: observation frames, the plan space (Cartesian arm head, binary fingers), chunk labels and
+temporal ensembling, the frame-mixing network's invariance, resumable training, and the ensemble built on them."""
+import json
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tools"))
+
+from submission import kinematics as kin  # noqa: E402
+from submission.layout import agent_layout  # noqa: E402
+from submission.learned import frames as fr  # noqa: E402
+from submission.learned.action_codec import PlanSpace, TemporalEnsemble, chunk_rows, switch_weights  # noqa: E402
+from submission.learned.chunked import ChunkConfig, ChunkILNet  # noqa: E402
+from submission.learned.sampler import mask_names  # noqa: E402
+
+torch.set_num_threads(1)
+DOOR = "OpenCabinetDoor-v0"
+ARM_Q = np.array([0.1, 0.4, -0.2, -1.6, 0.1, 1.9, 0.7])
+
+
+def door_agent(x=0.3, y=-0.2, yaw=0.4, height=0.5, q=ARM_Q) -> np.ndarray:
+    layout = agent_layout(DOOR)
+    agent = np.zeros(layout.dim, np.float32)
+    agent[layout.base_xy], agent[layout.base_yaw], agent[layout.height] = (x, y), yaw, height
+    agent[layout.arm_qpos("right")] = q
+    hand = kin.agent_hand_pose(agent.astype(np.float64), layout)
+    agent[layout.tips("right")] = np.tile(kin.tip_center(hand), 2)  # both tips at the centre: enough here
+    return agent
+
+
+def door_sample(agent: np.ndarray, seed: int = 0) -> dict:
+    rng = np.random.RandomState(seed)
+    xyz = rng.uniform(-1, 1, (1200, 3)).astype(np.float32) + np.float32([1.5, 0.0, 1.0])
+    seg = np.zeros((1200, 3), bool)
+    seg[:60, 0] = seg[:400, 1] = True  # a handle on its door leaf
+    xyz[:60] = np.float32([1.2, 0.1, 0.8]) + rng.normal(0, [0.01, 0.08, 0.01], (60, 3)).astype(np.float32)
+    seg[900:1100, 2] = True
+    valid = np.ones(1200, bool)
+    valid[1100:] = False
+    return {"xyz": xyz, "rgb": rng.rand(1200, 3).astype(np.float32), "seg": seg, "valid": valid, "agent": agent}
+
+
+def moved(sample: dict, angle: float, shift) -> dict:
+    """The same scene turned about the vertical by `angle` and shifted: points, tips and base pose together."""
+    layout = agent_layout(DOOR)
+    rot = fr.base_rotation(angle)
+    shift = np.asarray(shift, np.float64)
+    out = dict(sample, xyz=(sample["xyz"] @ rot.T + shift).astype(np.float32))
+    agent = sample["agent"].astype(np.float64).copy()
+    agent[layout.all_tips] = (agent[layout.all_tips].reshape(-1, 3) @ rot.T + shift).reshape(-1)
+    agent[layout.base_xy] = rot[:2, :2] @ agent[layout.base_xy] + shift[:2]
+    agent[layout.base_yaw] += angle
+    out["agent"] = agent.astype(np.float32)
+    return out
+
+
+def test_a_point_at_the_hand_is_the_origin_of_its_frame():
+    agent = door_agent()
+    frame = fr.observation_frames(door_sample(agent), mask_names(DOOR), DOOR)[0]
+    tip = kin.tip_center(kin.agent_hand_pose(agent.astype(np.float64), agent_layout(DOOR)))
+    np.testing.assert_allclose(fr.to_frame(tip, frame), 0.0, atol=1e-5)
+    approach = tip + frame[:3, 2] * 0.09  # 9 cm further along the approach axis is (0, 0, 0.09)
+    np.testing.assert_allclose(fr.to_frame(approach, frame), [0, 0, 0.09], atol=1e-5)
+    np.testing.assert_allclose(frame[:3, :3].T @ frame[:3, :3], np.eye(3), atol=1e-5)
+
+
+def test_target_frame_sits_on_the_handle_with_the_base_axes():
+    sample = door_sample(door_agent(yaw=0.3))
+    origin, axes = fr.target_frame(sample, mask_names(DOOR), DOOR)
+    np.testing.assert_allclose(origin, sample["xyz"][:60].mean(0), atol=1e-6)
+    np.testing.assert_allclose(axes, fr.base_rotation(0.3), atol=1e-7)
+    sample["seg"][:, 0] = False  # handle hidden by the hand: the link's points stand in
+    origin, _ = fr.target_frame(sample, mask_names(DOOR), DOOR)
+    np.testing.assert_allclose(origin, sample["xyz"][:400].mean(0), atol=1e-6)
+
+
+def test_frame_mixing_net_is_invariant_to_moving_the_whole_scene():
+    torch.manual_seed(0)
+    cfg = ChunkConfig(DOOR, agent_layout(DOOR).dim, 3, 1, n_frames=2, chunk=4)
+    net = ChunkILNet(cfg)
+    for p in net.parameters():  # the output layers start at zero: give them weights so the test can fail
+        torch.nn.init.normal_(p, std=0.2)
+    outputs = []
+    for sample in (door_sample(door_agent()), moved(door_sample(door_agent()), 1.1, [2.0, -3.0, 0.0])):
+        frames = fr.observation_frames(sample, mask_names(DOOR), DOOR)
+        batch = [torch.from_numpy(np.asarray(sample[k]))[None] for k in ("xyz", "rgb", "seg", "valid", "agent")]
+        with torch.no_grad():
+            outputs.append(net(*batch, torch.from_numpy(frames)[None]))
+    assert outputs[0].abs().max() > 0.1
+    torch.testing.assert_close(outputs[0], outputs[1], atol=2e-3, rtol=1e-3)
+
+
+def test_cartesian_arm_head_maps_back_to_the_expert_joint_rates():
+    plan = PlanSpace(DOOR, "cartesian", "hand")
+    agent = door_agent()
+    action = np.zeros(13, np.float32)
+    action[:4] = [0.2, -0.1, 0.05, 0.0]
+    action[4:11] = [0.1, -0.05, 0.08, 0.1, -0.02, 0.04, 0.03]
+    action[11:] = -1
+    cont, fingers = plan.world_plan(agent, action)
+    assert cont.shape == (plan.continuous_dim,) == (10,) and fingers.tolist() == [0.0]
+    back = plan.action(agent, cont, fingers)
+    np.testing.assert_allclose(back[:4], action[:4], atol=1e-6)
+    np.testing.assert_allclose(back[4:11], action[4:11], atol=0.02)
+    assert back[11:].tolist() == [-1.0, -1.0]
+    rotations = plan.twist_rotations(agent)  # hand frame and back is the identity
+    np.testing.assert_allclose(plan.express(plan.express(cont, rotations), rotations, to_world=True), cont, atol=1e-9)
+    joint = PlanSpace(DOOR, "joint")
+    np.testing.assert_allclose(joint.world_plan(agent, action)[0][4:], action[4:11], atol=1e-6)
+    with pytest.raises(ValueError, match="arm space"):
+        PlanSpace(DOOR, "polar")
+
+
+def test_binary_fingers_open_above_one_half_and_switches_weigh_more():
+    plan = PlanSpace("MoveBucket-v0")
+    agent = np.zeros(agent_layout("MoveBucket-v0").dim, np.float32)
+    a = plan.action(agent, np.zeros(plan.continuous_dim), np.array([0.7, 0.3]))
+    assert a[11:13].tolist() == [1.0, 1.0] and a[20:22].tolist() == [-1.0, -1.0]
+    fingers = np.array([[1.0], [1.0], [0.0], [0.0]])
+    rows = np.array([[0, 1], [1, 2], [2, 3], [3, 3]])
+    assert switch_weights(fingers, rows, 5.0)[..., 0].tolist() == [[1, 1], [1, 5], [5, 1], [1, 1]]
+
+
+def test_chunk_rows_stay_inside_their_episode():
+    episode = np.array([0, 0, 0, 1, 1])
+    t = np.array([0, 1, 2, 0, 1])
+    assert chunk_rows(episode, t, 3).tolist() == [[0, 1, 2], [1, 2, -1], [2, -1, -1], [3, 4, -1], [4, -1, -1]]
+    shuffled = np.array([2, 0, 1])  # rows in any order: the steps decide
+    assert chunk_rows(np.zeros(3, int), shuffled, 2).tolist() == [[0, -1], [1, 2], [2, 0]]
+
+
+def test_temporal_ensemble_weights_the_oldest_prediction_most():
+    ens = TemporalEnsemble(chunk=3, decay=0.5)
+    with pytest.raises(RuntimeError):
+        ens.current()
+    # query s predicts value 10 s + i for step s + i
+    for s in range(4):
+        ens.add(np.array([[10.0 * s + i] for i in range(3)]), np.array([[0.0]] * 3))
+    cont, _ = ens.current()  # step 3: predicted by queries 1 (2 ahead), 2 (1 ahead), 3 (0 ahead)
+    w = np.exp(-0.5 * np.arange(3))
+    assert cont[0] == pytest.approx((w @ [12.0, 21.0, 30.0]) / w.sum())
+    ens.reset()
+    ens.add(np.array([[5.0]] * 3), np.array([[0.9]] * 3))
+    assert ens.current()[0][0] == 5.0 and ens.current()[1][0] == pytest.approx(0.9)
+
+
+def synthetic_samples(path: Path, episodes: int = 2, steps: int = 12) -> Path:
+    rng = np.random.RandomState(0)
+    rows = []
+    for e in range(episodes):
+        for t in range(steps):
+            s = door_sample(door_agent(x=0.1 * e, q=ARM_Q + 0.02 * t), seed=e * 100 + t)
+            a = np.zeros(13, np.float32)
+            a[:11] = rng.uniform(-0.3, 0.3, 11)
+            a[11:] = 1.0 if t < steps // 2 else -1.0
+            rows.append((s, a, e, t))
+    with h5py.File(path, "w") as f:
+        f["xyz"] = np.stack([r[0]["xyz"] for r in rows]).astype(np.float16)
+        f["rgb"] = (np.stack([r[0]["rgb"] for r in rows]) * 255).astype(np.uint8)
+        for k in ("seg", "valid", "agent"):
+            f[k] = np.stack([r[0][k] for r in rows])
+        f["action"] = np.stack([r[1] for r in rows])
+        f["episode"] = np.array([r[2] for r in rows], np.int32)
+        f["t"] = np.array([r[3] for r in rows], np.int32)
+        f.attrs["env_id"] = DOOR
+        f.attrs["mask_names"] = json.dumps(list(mask_names(DOOR)))
+    return path
+
+
+def tiny_recipe(tmp_path: Path) -> Path:
+    recipe = {"env_id": DOOR, "demos": {"episodes": 2, "level_base": 5000, "noise": 0.0}, "members": [
+        {"file": "il.pt", "kind": "il", "settings": {"iters": 6, "batch": 4, "train_points": 200, "chunk": 4,
+                                                    "point_widths": [16, 16], "feature": 32, "eval_every": 3,
+                                                    "val_fraction": 0.0}},
+        {"file": "dt.pt", "kind": "dt", "init": "il.pt", "settings": {"iters": 4, "batch": 2, "train_points": 200,
+                                                                     "context": 3, "eval_every": 2, "val_fraction": 0.0}}]}
+    path = tmp_path / "recipe.json"
+    path.write_text(json.dumps(recipe))
+    return path
+
+
+def test_interrupted_training_resumes_to_the_same_weights(tmp_path):
+    import train_policy
+
+    data = synthetic_samples(tmp_path / "samples.h5")
+    recipe = tiny_recipe(tmp_path)
+    straight = train_policy.train(recipe, "il.pt", [data], tmp_path / "a", tmp_path / "run_a", False, [])
+    # the same run, stopped at its first checkpoint (iteration 3 of 6; its state is on disk), then resumed
+    stopped = train_policy.train(recipe, "il.pt", [data], tmp_path / "b", tmp_path / "run_b", False, [], stop_after=0.0)
+    assert stopped is None and not (tmp_path / "b" / "il.pt").exists()
+    assert torch.load(tmp_path / "run_b" / "training_state.pt", weights_only=False)["iter"] == 3
+    resumed = train_policy.train(recipe, "il.pt", [data], tmp_path / "b", tmp_path / "run_b", True, [])
+    assert resumed["sha256"] == straight["sha256"]
+    assert resumed["settings"]["iters"] == 6 and isinstance(resumed["settings"]["point_widths"], list)
+
+
+def test_dt_member_starts_from_its_il_and_the_ensemble_runs_both(tmp_path):
+    import train_policy
+
+    from submission.learned.checkpoints import WeightsError, load_member, members_for
+    from submission.learned.ensemble import EnsemblePolicy
+
+    data = synthetic_samples(tmp_path / "samples.h5")
+    recipe = tiny_recipe(tmp_path)
+    weights = tmp_path / "w"
+    with pytest.raises(SystemExit, match="train it first"):
+        train_policy.train(recipe, "dt.pt", [data], weights, tmp_path / "run_dt", False, [])
+    train_policy.train(recipe, "il.pt", [data], weights, tmp_path / "run_il", False, [])
+    dt_entry = train_policy.train(recipe, "dt.pt", [data], weights, tmp_path / "run_dt", False, ["iters=0"])
+    il = load_member(members_for(DOOR, weights)[0], DOOR, weights)
+    dt = load_member(dt_entry, DOOR, weights)
+    sample = door_sample(door_agent())
+    batch = [torch.from_numpy(np.asarray(sample[k]))[None] for k in ("xyz", "rgb", "seg", "valid", "agent")]
+    batch.append(torch.from_numpy(fr.observation_frames(sample, mask_names(DOOR), DOOR))[None])
+    with torch.no_grad():  # an untrained DT acts exactly as its IL member
+        torch.testing.assert_close(dt(*[x[:, None] for x in batch])[:, -1], il(*batch))
+    policy = EnsemblePolicy(DOOR, weights_dir=weights)
+    obs = {"agent": sample["agent"], "pointcloud": {"xyz": sample["xyz"], "rgb": sample["rgb"], "seg": sample["seg"]}}
+    for _ in range(3):
+        a = policy.act(obs)
+        assert a.shape == (13,) and np.isfinite(a).all() and set(a[11:]) <= {-1.0, 1.0}
+    assert len(policy.ensemble.predictions) == 3
+    with pytest.raises(SystemExit, match="not a member setting"):
+        train_policy.settings_of({"settings": {}}, ["chunk_size=3"])
+    # a manifest that mixes chunk members with the single-step networks cannot be averaged
+    manifest = json.loads((weights / "manifest.json").read_text())
+    legacy = json.loads((ROOT / "weights" / "manifest.json").read_text())
+    door_legacy = next(m for m in legacy["members"] if m["task"] == "OpenCabinetDoor" and m["kind"] == "il"
+                       and m.get("config", {}).get("arch") != "chunk")
+    (weights / door_legacy["file"]).write_bytes((ROOT / "weights" / door_legacy["file"]).read_bytes())
+    manifest["members"].append(door_legacy)
+    (weights / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(WeightsError, match="mix chunk and single-step"):
+        EnsemblePolicy(DOOR, weights_dir=weights)

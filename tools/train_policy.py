@@ -1,0 +1,234 @@
+#!/usr/bin/env python
+"""Train one member of a task's recipe (weights/recipes/<env>.json): the frame-mixing chunk IL net, or the DT
+member that starts from it. Writes the checkpoint and its manifest entry (with the member's settings, typed, so
+it can be retrained from the entry alone), loss curves and a resumable training state under --run-dir.
+
+    python tools/train_policy.py --recipe weights/recipes/OpenCabinetDoor-v0.json --member door_chunk_il_s0.pt \
+        --data demos/OpenCabinetDoor-v0/samples.h5 --run-dir runs/door_chunk_il_s0 --resume
+Ablations override settings and write elsewhere:
+    python tools/train_policy.py ... --set chunk=1 --set arm_space=joint --name door_joint.pt --out-dir runs/ablation
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tools"))
+
+import numpy as np
+import torch
+
+from _training import (device_of, fit_resumable, load_samples, prepare_chunk_data, save_curve, split_episodes,
+                       subsample_points, write_history)
+
+
+@dataclass
+class MemberSettings:
+    """Everything that makes a member, beyond its data (the recipe file's "settings")."""
+    seed: int = 0
+    iters: int = 20000
+    batch: int = 32
+    """rows per update (the DT: windows per update, each `context` rows)"""
+    train_points: int = 400
+    """points per sample seen in training (a random subset; inference uses all 1200)"""
+    lr: float = 1e-3
+    weight_decay: float = 1e-4
+    chunk: int = 16
+    arm_space: str = "cartesian"
+    twist_frame: str = "hand"
+    frame_set: str = "mix"
+    point_widths: list = field(default_factory=lambda: [64, 128])
+    feature: int = 256
+    finger_switch_weight: float = 5.0
+    finger_loss_weight: float = 1.0
+    val_fraction: float = 0.1
+    val_rows: int = 1024
+    """validation rows (a fixed subset of the held-out episodes, to bound its cost)"""
+    eval_every: int = 500
+    context: int = 8
+    """DT only: steps of history"""
+    layers: int = 2
+    heads: int = 4
+
+
+def parse_value(text: str, like):
+    if isinstance(like, bool):
+        return text.lower() in ("1", "true", "yes")
+    if isinstance(like, list):
+        return [type(like[0])(x) for x in text.split(",")]
+    return type(like)(text)
+
+
+def member_from_recipe(recipe: dict, name: str) -> dict:
+    for member in recipe["members"]:
+        if member["file"] == name:
+            return member
+    raise SystemExit(f"recipe {recipe['env_id']} has no member {name!r}; it has {[m['file'] for m in recipe['members']]}")
+
+
+def settings_of(member: dict, overrides: list[str]) -> MemberSettings:
+    settings = MemberSettings(**member.get("settings", {}))
+    known = {f.name for f in fields(MemberSettings)}
+    for item in overrides:
+        key, _, value = item.partition("=")
+        if key not in known:
+            raise SystemExit(f"--set {key}: not a member setting; known: {sorted(known)}")
+        setattr(settings, key, parse_value(value, getattr(settings, key)))
+    return settings
+
+
+def build_il(data, settings: MemberSettings, env_id: str):
+    from submission.layout import agent_layout
+    from submission.learned.chunked import ChunkConfig, ChunkILNet
+
+    cfg = ChunkConfig(env_name=env_id, agent_dim=agent_layout(env_id).dim, n_masks=data.samples.arrays["seg"].shape[-1],
+                      n_arms=agent_layout(env_id).n_arms, n_frames=data.frames.shape[1], frame_set=settings.frame_set,
+                      chunk=settings.chunk, arm_space=settings.arm_space, twist_frame=settings.twist_frame,
+                      point_widths=tuple(settings.point_widths), feature=settings.feature)
+    return cfg, ChunkILNet(cfg)
+
+
+def load_init_member(member: dict, env_id: str, out_dir: Path, name: str):
+    from submission.learned.checkpoints import MANIFEST, load_member, members_for
+
+    init = member.get("init")
+    listed = members_for(env_id, out_dir) if (Path(out_dir) / MANIFEST).exists() else []
+    entry = next((m for m in listed if m["file"] == init), None)
+    if entry is None:
+        raise SystemExit(f"the DT member {name} starts from {init!r}, which is not in {out_dir}/manifest.json: train it first")
+    return load_member(entry, env_id, out_dir)
+
+
+def row_windows(episode: np.ndarray, t: np.ndarray, idx: np.ndarray, k: int) -> np.ndarray:
+    """(W, k) windows of consecutive rows of one episode ending at each row in idx; the first steps of an episode
+    are padded by repeating its first row (the policy sees short histories there too)."""
+    pos = {(int(e), int(s)): i for i, (e, s) in enumerate(zip(episode, t))}
+    out = []
+    for i in idx:
+        e, s = int(episode[i]), int(t[i])
+        out.append([pos.get((e, max(s - j, 0)), i) for j in reversed(range(k))])
+    return np.asarray(out, dtype=np.int64).reshape(-1, k)
+
+
+def train(recipe_path: Path, name: str, data_paths: list[Path], out_dir: Path, run_dir: Path, resume: bool,
+          overrides: list[str], device_name: str = "auto", save_as: str | None = None,
+          stop_after: float | None = None) -> dict | None:
+    """Train (or continue) one member; returns its manifest entry, or None when stopped by `stop_after` seconds
+    before the last iteration (its state is in run_dir; call again with resume=True)."""
+    from submission.learned.checkpoints import save_member
+    from submission.learned.chunked import ChunkDTConfig, ChunkDTNet, chunk_loss
+
+    recipe = json.loads(Path(recipe_path).read_text())
+    member = member_from_recipe(recipe, name)
+    settings = settings_of(member, overrides)
+    env_id = recipe["env_id"]
+    torch.manual_seed(settings.seed)
+    rng = np.random.RandomState(settings.seed)
+    samples = load_samples(data_paths)
+    if samples.env_id != env_id:
+        raise SystemExit(f"{data_paths} hold {samples.env_id} samples; the recipe is for {env_id}")
+    from submission.learned.action_codec import PlanSpace
+
+    kind = member["kind"]
+    il = None
+    if kind == "dt":  # the DT predicts what its IL member predicts: the data follow the IL's config
+        il = load_init_member(member, env_id, out_dir, name)
+        for key in ("chunk", "arm_space", "twist_frame", "frame_set"):
+            setattr(settings, key, getattr(il.cfg, key))
+        settings.point_widths, settings.feature = list(il.cfg.point_widths), il.cfg.feature
+    plan = PlanSpace(env_id, settings.arm_space, settings.twist_frame)
+    data = prepare_chunk_data(samples, plan, settings.chunk, settings.frame_set, settings.finger_switch_weight)
+    train_idx, val_idx = split_episodes(samples.arrays["episode"], settings.val_fraction, settings.seed)
+    val_idx = np.random.RandomState(settings.seed + 1).permutation(val_idx)[: settings.val_rows]
+    device = device_of(device_name)
+    if kind == "il":
+        cfg, net = build_il(data, settings, env_id)
+        targets = torch.from_numpy(data.targets[train_idx][data.valid[train_idx]])
+        net.set_statistics(torch.from_numpy(samples.arrays["agent"][train_idx]), targets)
+        config = cfg.to_dict()
+    elif kind == "dt":
+        cfg = ChunkDTConfig(il=il.cfg, context=settings.context, heads=settings.heads, layers=settings.layers)
+        net = ChunkDTNet(cfg, il)
+        config = cfg.to_dict()
+    else:
+        raise SystemExit(f"unknown member kind {kind!r}")
+    net = net.to(device)
+    opt = torch.optim.AdamW(net.parameters(), lr=settings.lr, weight_decay=settings.weight_decay)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, settings.iters)
+    head = net if kind == "il" else net.il
+
+    def loss_of(idx: np.ndarray, subsample: bool):
+        if kind == "il":
+            xs, ys = data.batch(idx)
+            if subsample:
+                xs = subsample_points(xs[:5], settings.train_points, rng) + xs[5:]
+            xs, ys = [x.to(device) for x in xs], [y.to(device) for y in ys]
+            return chunk_loss(head, net(*xs), *ys[:2], ys[3], ys[2], settings.finger_loss_weight)
+        win = row_windows(samples.arrays["episode"], samples.arrays["t"], idx, settings.context)
+        xs, ys = data.batch(win.reshape(-1))
+        if subsample:
+            xs = subsample_points(xs[:5], settings.train_points, rng) + xs[5:]
+        b, k = win.shape
+        xs = [x.reshape(b, k, *x.shape[1:]).to(device) for x in xs]
+        ys = [y.reshape(b, k, *y.shape[1:]).to(device) for y in ys]
+        return chunk_loss(head, net(*xs), *ys[:2], ys[3], ys[2], settings.finger_loss_weight)
+
+    def val_loss():
+        if not len(val_idx):
+            return None
+        step = 64 if kind == "il" else 8
+        total = sum(float(loss_of(val_idx[s:s + step], False)) * len(val_idx[s:s + step]) for s in range(0, len(val_idx), step))
+        return total / len(val_idx)
+
+    run_dir.mkdir(parents=True, exist_ok=True)
+    start = time.time()
+    history, best, best_state, finished = fit_resumable(
+        net, opt, sched, lambda: loss_of(rng.choice(train_idx, settings.batch), True), val_loss, settings.iters,
+        settings.eval_every, run_dir / "training_state.pt", resume, rng, f"train {kind} {name}", stop_after=stop_after)
+    if not finished:
+        return None
+    net.load_state_dict(best_state)
+    save_curve(history, run_dir / "loss.png", f"{kind} {env_id} ({name})")
+    write_history(history, run_dir / "history.jsonl")
+    file = save_as or name
+    entry = save_member(net.cpu(), kind, config, env_id, out_dir, file, {
+        "val_loss": best, "init_from": member.get("init"), "recipe": {"path": str(recipe_path), "member": name},
+        "settings": asdict(settings),
+        "dataset": {"path": [str(d) for d in data_paths], "samples": len(samples), "train": int(len(train_idx)),
+                    "sha256": samples.digest},
+        "training": {"iterations": settings.iters, "seconds_this_run": round(time.time() - start, 1),
+                     "seconds_total": history[-1]["seconds"] if history else None, "device": str(device)}})
+    print(f"saved {out_dir / file} (best {'validation' if len(val_idx) else 'train'} loss {best:.4f}); curves in {run_dir}")
+    return entry
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--recipe", type=Path, required=True)
+    p.add_argument("--member", required=True, help="file name of the member in the recipe")
+    p.add_argument("--data", type=Path, nargs="+", required=True, help="samples.h5 file(s) of the recipe's task")
+    p.add_argument("--out-dir", type=Path, default=ROOT / "weights")
+    p.add_argument("--run-dir", type=Path, default=None, help="default runs/<member stem>")
+    p.add_argument("--name", default=None, help="write the checkpoint under this file name (ablations)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override one setting of the member (recorded in the manifest entry)")
+    p.add_argument("--resume", action="store_true", help="continue from RUN_DIR/training_state.pt")
+    p.add_argument("--stop-after", type=float, default=None, metavar="SECONDS",
+                   help="end this run at the first checkpoint after SECONDS (continue later with --resume)")
+    p.add_argument("--device", default="auto")
+    args = p.parse_args(argv)
+    torch.set_num_threads(1)
+    run_dir = args.run_dir or ROOT / "runs" / Path(args.name or args.member).stem
+    entry = train(args.recipe, args.member, args.data, args.out_dir, run_dir, args.resume, args.overrides, args.device,
+                  args.name, args.stop_after)
+    return 0 if entry is not None else 3  # 3: stopped early, resumable
+
+
+if __name__ == "__main__":
+    sys.exit(main())
