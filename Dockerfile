@@ -1,38 +1,56 @@
-# The evaluator image: Debian 12 + Python 3.11, installed by the same scripts/setup.sh as `make setup`.
+# The evaluator image: Debian 12 + Python 3.11, installed by the same scripts/setup.sh as `make setup`
+# (run-time packages only), run as the unprivileged user `evaluator`, results written to the /out volume.
 #
-#   docker build -t ms2021-eval .                          # CPU hosts: renders with Mesa lavapipe
-#   docker build -t ms2021-eval:gpu --build-arg RENDER=gpu . # GPU hosts: NVIDIA Vulkan ICD registered
-#   docker run --rm ms2021-eval --env OpenCabinetDrawer-v0 --level-range 100-110
+#   docker build -t ms2021-eval .                                    # CPU hosts: renders with Mesa lavapipe
+#   mkdir -p out && docker run --rm --user "$(id -u):$(id -g)" -v "$PWD/out:/out" ms2021-eval \
+#       --env OpenCabinetDrawer-v0 --level-range 100-110            # -> out/eval_results.csv, out/error.log
+#   docker run --rm -v "$PWD/entry:/entry:ro" -e PYTHONPATH=/entry -v "$PWD/out:/out" ms2021-eval --env PushChair-v0
+#   docker build -t ms2021-eval:gpu --build-arg RENDER=gpu .         # GPU hosts: NVIDIA Vulkan ICD registered
 #   docker run --rm --gpus all -e NVIDIA_DRIVER_CAPABILITIES=all ms2021-eval:gpu --env PushChair-v0
+#
+# scripts/check_image.sh builds this image and smoke-runs it.
 FROM python:3.11-slim-bookworm
 
 ARG RENDER=cpu
-# torch must be the CPU build (PyPI's default Linux wheel pulls several GB of CUDA libraries)
+# Build arguments only (not in the run-time environment). torch must be the CPU build: PyPI's default Linux
+# wheel pulls several GB of CUDA libraries, and setup.sh refuses to fall back to it silently.
 ARG TORCH_INDEX_URL=https://download.pytorch.org/whl/cpu
-ENV DEBIAN_FRONTEND=noninteractive \
-    PYTHONUNBUFFERED=1 \
-    XDG_RUNTIME_DIR=/tmp/xdg-runtime \
+ARG EVALUATOR_UID=1000
+# Per-user caches (Mesa's shader cache, matplotlib) under /tmp, never in the /out volume: a `--user` without a
+# passwd entry gets HOME=/out from podman.
+ENV PYTHONUNBUFFERED=1 \
+    XDG_RUNTIME_DIR=/tmp/xdg-runtime-evaluator \
+    XDG_CACHE_HOME=/tmp/cache \
+    XDG_CONFIG_HOME=/tmp/config \
     NVIDIA_DRIVER_CAPABILITIES=all \
-    PYTHON=python3.11 \
-    MS2021_CACHE=/opt/ms2021-cache \
-    TORCH_INDEX_URL=${TORCH_INDEX_URL}
+    MS2021_CACHE=/opt/ms2021-cache
 
 WORKDIR /kit
 # Dependencies first, so code edits do not reinstall them.
 COPY scripts/setup.sh scripts/setup.sh
 COPY requirements.txt requirements.txt
-RUN bash scripts/setup.sh && rm -rf /root/.cache/pip /var/lib/apt/lists/*
+RUN RUNTIME_ONLY=1 bash scripts/setup.sh && \
+    apt-get clean && rm -rf /root/.cache/pip /var/lib/apt/lists/*
 
 COPY . .
 # GPU hosts: the NVIDIA container toolkit mounts the driver; Vulkan also needs its ICD manifest.
+# The caches are generated here, as root, and must stay readable by whichever user runs the image.
 RUN if [ "$RENDER" = gpu ]; then \
       mkdir -p /usr/share/vulkan/icd.d && \
       printf '{"file_format_version":"1.0.0","ICD":{"library_path":"libGLX_nvidia.so.0","api_version":"1.3"}}\n' \
         > /usr/share/vulkan/icd.d/nvidia_icd.json; \
     fi && \
-    mkdir -p "$XDG_RUNTIME_DIR" && \
+    groupadd --gid "$EVALUATOR_UID" evaluator && \
+    useradd --no-log-init --create-home --uid "$EVALUATOR_UID" --gid "$EVALUATOR_UID" evaluator && \
+    install -d -m 0700 -o evaluator -g evaluator "$XDG_RUNTIME_DIR" && \
+    install -d -m 0755 -o evaluator -g evaluator /out && \
     .venv/bin/python tools/make_objects.py && \
-    .venv/bin/python -c "from maniskill2021.robots import patched_urdf; patched_urdf(1); patched_urdf(2)"
+    .venv/bin/python -c "from maniskill2021.robots import patched_urdf; patched_urdf(1); patched_urdf(2)" && \
+    .venv/bin/python -m compileall -q maniskill2021 submission tools user_solution.py
 
-ENTRYPOINT [".venv/bin/python", "tools/evaluate_policy.py"]
+USER ${EVALUATOR_UID}:${EVALUATOR_UID}
+# The 2021 command line writes ./eval_results.csv and ./error.log: here, into the /out volume.
+WORKDIR /out
+VOLUME /out
+ENTRYPOINT ["/kit/.venv/bin/python", "/kit/tools/evaluate_policy.py"]
 CMD ["--env", "OpenCabinetDrawer-v0", "--level-range", "100-110"]

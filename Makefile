@@ -5,7 +5,7 @@ export XDG_RUNTIME_DIR ?= /tmp/xdg-runtime-$(shell id -u)
 
 .PHONY: setup eval test bench objects pictures clean-cache
 
-$(SETUP_STAMP): requirements.txt scripts/setup.sh
+$(SETUP_STAMP): requirements.txt requirements-dev.txt scripts/setup.sh
 	bash scripts/setup.sh
 	touch $(SETUP_STAMP)
 

@@ -9,8 +9,10 @@ import os
 import tempfile
 import warnings
 
-# SAPIEN's Vulkan renderer wants a runtime dir; headless machines and containers often have none.
-if not os.environ.get("XDG_RUNTIME_DIR"):
+# SAPIEN's Vulkan renderer wants a runtime dir; headless machines and containers often have none, and a
+# container run with `--user` inherits one that belongs to the image's user.
+_given_runtime = os.environ.get("XDG_RUNTIME_DIR")
+if not (_given_runtime and os.path.isdir(_given_runtime) and os.access(_given_runtime, os.W_OK | os.X_OK)):
     _runtime = os.path.join(tempfile.gettempdir(), f"xdg-runtime-{os.getuid()}")
     os.makedirs(_runtime, mode=0o700, exist_ok=True)
     os.environ["XDG_RUNTIME_DIR"] = _runtime

@@ -1,7 +1,6 @@
 #!/usr/bin/env bash
 # One install path for `make setup`, CI and the Dockerfile. Idempotent: every step checks before it acts.
 set -euo pipefail
-cd "$(dirname "$0")/.."
 VENV="${VENV:-.venv}"
 PYTHON="${PYTHON:-python3.11}"
 TORCH_VERSION="2.13.0"
@@ -15,30 +14,40 @@ mesa_major() {
   dpkg-query -W -f='${Version}' mesa-vulkan-drivers 2>/dev/null | sed -E 's/^([0-9]+:)?([0-9]+).*/\2/' || true
 }
 
+# Shared libraries the wheels load: Vulkan + Mesa (SAPIEN), libglib's libgthread (cv2, imported by mani_skill).
+SYSTEM_PACKAGES="mesa-vulkan-drivers libvulkan1 libegl1 libgl1 libglib2.0-0"
+REQUIRED_LIBS="libvulkan.so.1 libgthread-2.0.so.0"
+
+missing_libs() {
+  local lib; for lib in $REQUIRED_LIBS; do ldconfig -p | grep -q "$lib" || echo "$lib"; done
+}
+
 install_system_packages() {
   if [ "${SKIP_SYSTEM_PACKAGES:-0}" = 1 ]; then log "skipping system packages"; return; fi
   local have; have="$(mesa_major)"
-  if [ -n "$have" ] && [ "$have" -ge "$MESA_MIN_MAJOR" ] && ldconfig -p | grep -q libvulkan.so.1; then
-    log "Vulkan loader and Mesa $have already present"; return
+  if [ -n "$have" ] && [ "$have" -ge "$MESA_MIN_MAJOR" ] && [ -z "$(missing_libs)" ]; then
+    log "Vulkan loader, Mesa $have and libglib already present"; return
   fi
   if ! command -v apt-get >/dev/null; then
-    echo "[setup] no apt-get: install the Vulkan loader and Mesa lavapipe >= $MESA_MIN_MAJOR yourself" >&2; exit 1
+    echo "[setup] no apt-get: install $SYSTEM_PACKAGES (Mesa lavapipe >= $MESA_MIN_MAJOR) yourself" >&2; exit 1
   fi
   . /etc/os-release
   if [ "${VERSION_CODENAME:-}" = bookworm ]; then
     # Stock bookworm Mesa 22.3 lavapipe is rejected by SAPIEN 3 ("Failed to find a supported physical device").
     echo "deb http://deb.debian.org/debian bookworm-backports main" | as_root tee /etc/apt/sources.list.d/backports.list >/dev/null
     as_root apt-get update -qq
-    as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq -t bookworm-backports \
-      mesa-vulkan-drivers libvulkan1 libegl1 libgl1
+    # shellcheck disable=SC2086
+    as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends -t bookworm-backports $SYSTEM_PACKAGES
   else
     as_root apt-get update -qq
-    as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq mesa-vulkan-drivers libvulkan1 libegl1 libgl1
+    # shellcheck disable=SC2086
+    as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $SYSTEM_PACKAGES
   fi
   have="$(mesa_major)"
   if [ -z "$have" ] || [ "$have" -lt "$MESA_MIN_MAJOR" ]; then
     echo "[setup] Mesa $have < $MESA_MIN_MAJOR after install; SAPIEN 3 cannot render on it" >&2; exit 1
   fi
+  if [ -n "$(missing_libs)" ]; then echo "[setup] still missing after install: $(missing_libs)" >&2; exit 1; fi
   log "Mesa $have installed"
 }
 
@@ -49,26 +58,48 @@ ensure_venv_module() {
   as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq python3-venv python3-dev
 }
 
+# The torch wheel to install. On Linux PyPI's default torch wheel is the CUDA build (several GB of CUDA
+# libraries), so Linux asks for the CPU build by its local version: from TORCH_INDEX_URL when given (the
+# image: https://download.pytorch.org/whl/cpu), else from pip's configured sources (the dev machines have the
+# CPU wheel in a local wheel folder). TORCH_CUDA=1 is the explicit way to take PyPI's CUDA build instead.
+torch_requirement() {
+  if [ "$(uname -s)" = Linux ] && [ "${TORCH_CUDA:-0}" != 1 ]; then echo "torch==$TORCH_VERSION+cpu"; else echo "torch==$TORCH_VERSION"; fi
+}
+
+install_torch() {
+  local py="$1" want; want="$(torch_requirement)"
+  local args=(-q install --no-deps "$want")
+  if [ -n "${TORCH_INDEX_URL:-}" ]; then args+=(--index-url "$TORCH_INDEX_URL"); fi
+  if ! "$py" -m pip "${args[@]}"; then
+    echo "[setup] could not install $want${TORCH_INDEX_URL:+ from $TORCH_INDEX_URL}." >&2
+    echo "[setup] set TORCH_INDEX_URL=https://download.pytorch.org/whl/cpu for the CPU build, or TORCH_CUDA=1 for PyPI's CUDA build" >&2
+    exit 1
+  fi
+}
+
 install_python_packages() {
   ensure_venv_module
   if [ ! -x "$VENV/bin/python" ]; then log "creating $VENV"; "$PYTHON" -m venv "$VENV"; fi
   local py="$VENV/bin/python"
   local stamp="$VENV/.requirements.sha256"
-  local want; want="$(cat requirements.txt | sha256sum | cut -d' ' -f1)"
+  # RUNTIME_ONLY=1 (the image) leaves out requirements-dev.txt: tests, linters, unused declared dependencies.
+  local files=(requirements.txt); [ "${RUNTIME_ONLY:-0}" = 1 ] || files+=(requirements-dev.txt)
+  local want; want="$( (cat "${files[@]}"; torch_requirement) | sha256sum | cut -d' ' -f1)"
   if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then log "python packages up to date"; return; fi
-  # torch first and pinned: otherwise a dependency resolves torch to a multi-GB CUDA build.
   "$py" -m pip install -q --upgrade pip
-  # TORCH_INDEX_URL (e.g. https://download.pytorch.org/whl/cpu, the Docker default) picks the CPU wheel
-  # where plain PyPI would serve the CUDA build; on the dev machines the CPU wheel is found locally.
-  if [ -n "${TORCH_INDEX_URL:-}" ]; then
-    "$py" -m pip install -q "torch==$TORCH_VERSION" --index-url "$TORCH_INDEX_URL"
-  else
-    "$py" -m pip install -q "torch==$TORCH_VERSION"
-  fi
-  "$py" -m pip install -q -r requirements.txt
+  # torch first: nothing else may resolve it. Both files are complete pin lists (every dependency is listed),
+  # installed with --no-deps so that packages a dependency declares but the kit never imports stay out.
+  install_torch "$py"
+  local f; for f in "${files[@]}"; do "$py" -m pip install -q --no-deps -r "$f"; done
   echo "$want" > "$stamp"
 }
 
-install_system_packages
-install_python_packages
-log "done"
+main() {
+  cd "$(dirname "$0")/.."
+  install_system_packages
+  install_python_packages
+  log "done"
+}
+
+# Sourced (as the tests do), it only defines the functions.
+if [ "${BASH_SOURCE[0]}" = "$0" ]; then main; fi

@@ -30,10 +30,9 @@ def parse_levels(level_range: str, level_list: str | None) -> list[int]:
 
 
 def solution_dir_from_pythonpath() -> Path:
-    for entry in os.environ.get("PYTHONPATH", "").split(os.pathsep):
-        if entry and (Path(entry) / "user_solution.py").exists():
-            return Path(entry)
-    return ROOT
+    from maniskill2021.evaluation.entries import entry_dir_from_pythonpath
+
+    return entry_dir_from_pythonpath(os.environ.get("PYTHONPATH", ""), ROOT)
 
 
 def main(argv=None) -> int:
@@ -44,6 +43,7 @@ def main(argv=None) -> int:
     p.add_argument("--split", default="test", choices=["train", "test"])
     p.add_argument("--result-path", type=Path, default=Path("./eval_results.csv"))
     p.add_argument("--error-path", type=Path, default=Path("./error.log"))
+    p.add_argument("--max-steps", type=int, default=None, help="cap steps per episode (smoke tests)")
     args = p.parse_args(argv)
     if "-v0" not in args.env:
         p.error("the env name must contain -v0, e.g. OpenCabinetDrawer-v0")
@@ -53,7 +53,9 @@ def main(argv=None) -> int:
     from maniskill2021.evaluation.policies import import_user_solution
 
     try:
-        policy = import_user_solution(solution_dir_from_pythonpath())(args.env)
+        solution_dir = solution_dir_from_pythonpath()
+        print(f"Evaluating the entry {solution_dir.resolve() / 'user_solution.py'}", file=sys.stderr)
+        policy = import_user_solution(solution_dir)(args.env)
     except Exception as err:
         args.error_path.write_text(f"Error importing user policy: {type(err).__name__}: {err}\n{traceback.format_exc()}")
         print(f"Error importing user policy: {err}", file=sys.stderr)
@@ -65,7 +67,7 @@ def main(argv=None) -> int:
     from tqdm import tqdm
 
     for level in tqdm(levels, desc=args.env):
-        result = run_episode(env, policy, args.env, args.split, level)
+        result = run_episode(env, policy, args.env, args.split, level, max_steps=args.max_steps)
         if result.error:
             errors.append(f"Error evaluating user policy on level {level}: {result.error}\n{result.traceback}")
         for key, value in result.eval_info.items():

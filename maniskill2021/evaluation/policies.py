@@ -1,13 +1,12 @@
 """Policies the evaluator can run: the shipped UserPolicy, a forced choice, random, or any 2021 user_solution.py."""
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
 
 import numpy as np
 
 from ..layout import action_layout
+from .entries import import_entry
 
 POLICY_KINDS = ("user_solution", "hrm", "ensemble", "il", "dt", "random")
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -29,19 +28,8 @@ class RandomPolicy:
 
 
 def import_user_solution(solution_dir: Path):
-    """Import UserPolicy from `<solution_dir>/user_solution.py` the way the 2021 evaluator did (dir on sys.path)."""
-    solution_dir = Path(solution_dir).resolve()
-    path = solution_dir / "user_solution.py"
-    if not path.exists():
-        raise FileNotFoundError(f"no user_solution.py in {solution_dir}")
-    if str(solution_dir) not in sys.path:
-        sys.path.insert(0, str(solution_dir))
-    spec = importlib.util.spec_from_file_location(f"user_solution_{abs(hash(str(solution_dir)))}", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    if not hasattr(module, "UserPolicy"):
-        raise AttributeError(f"{path} defines no UserPolicy")
-    return module.UserPolicy
+    """UserPolicy of a 2021 entry folder; see `entries.import_entry` (the one import path of both command lines)."""
+    return import_entry(solution_dir)
 
 
 def load_policy(kind: str, env_name: str, solution_dir: Path | None = None):
@@ -51,6 +39,5 @@ def load_policy(kind: str, env_name: str, solution_dir: Path | None = None):
         return RandomPolicy(env_name)
     if kind == "user_solution":
         return import_user_solution(solution_dir or REPO_ROOT)(env_name)
-    from submission import UserPolicy
-
-    return UserPolicy(env_name, policy=kind)
+    # through the kit's own entry: an entry with its own `submission` imported earlier must not answer for the kit
+    return import_entry(REPO_ROOT)(env_name, policy=kind)
