@@ -118,7 +118,7 @@ def row_windows(episode: np.ndarray, t: np.ndarray, idx: np.ndarray, k: int) -> 
 
 def train(recipe_path: Path, name: str, data_paths: list[Path], out_dir: Path, run_dir: Path, resume: bool,
           overrides: list[str], device_name: str = "auto", save_as: str | None = None,
-          stop_after: float | None = None) -> dict | None:
+          stop_after: float | None = None, export: bool = False) -> dict | None:
     """Train (or continue) one member; returns its manifest entry, or None when stopped by `stop_after` seconds
     before the last iteration (its state is in run_dir; call again with resume=True)."""
     from submission.learned.checkpoints import save_member
@@ -188,11 +188,16 @@ def train(recipe_path: Path, name: str, data_paths: list[Path], out_dir: Path, r
 
     run_dir.mkdir(parents=True, exist_ok=True)
     start = time.time()
-    history, best, best_state, finished = fit_resumable(
-        net, opt, sched, lambda: loss_of(rng.choice(train_idx, settings.batch), True), val_loss, settings.iters,
-        settings.eval_every, run_dir / "training_state.pt", resume, rng, f"train {kind} {name}", stop_after=stop_after)
-    if not finished:
-        return None
+    if export:  # the best state so far of a run in progress, e.g. to evaluate it while it trains on
+        state = torch.load(run_dir / "training_state.pt", map_location="cpu", weights_only=False)
+        history, best, best_state = state["history"], state["best"], state["best_state"]
+        settings.iters = state["iter"]
+    else:
+        history, best, best_state, finished = fit_resumable(
+            net, opt, sched, lambda: loss_of(rng.choice(train_idx, settings.batch), True), val_loss, settings.iters,
+            settings.eval_every, run_dir / "training_state.pt", resume, rng, f"train {kind} {name}", stop_after=stop_after)
+        if not finished:
+            return None
     net.load_state_dict(best_state)
     save_curve(history, run_dir / "loss.png", f"{kind} {env_id} ({name})")
     write_history(history, run_dir / "history.jsonl")
@@ -221,12 +226,14 @@ def main(argv=None) -> int:
     p.add_argument("--resume", action="store_true", help="continue from RUN_DIR/training_state.pt")
     p.add_argument("--stop-after", type=float, default=None, metavar="SECONDS",
                    help="end this run at the first checkpoint after SECONDS (continue later with --resume)")
+    p.add_argument("--export", action="store_true",
+                   help="write the best state so far of RUN_DIR/training_state.pt as the member, without training")
     p.add_argument("--device", default="auto")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     run_dir = args.run_dir or ROOT / "runs" / Path(args.name or args.member).stem
     entry = train(args.recipe, args.member, args.data, args.out_dir, run_dir, args.resume, args.overrides, args.device,
-                  args.name, args.stop_after)
+                  args.name, args.stop_after, args.export)
     return 0 if entry is not None else 3  # 3: stopped early, resumable
 
 

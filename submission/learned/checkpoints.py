@@ -17,7 +17,8 @@ import torch
 from ..layout import task_name
 from .networks import DTConfig, DTNet, ILConfig, ILNet
 
-WEIGHTS_DIR = Path(__file__).resolve().parents[2] / "weights"
+# MS2021_WEIGHTS points the learned policies at another weights folder (its own manifest.json) without copying
+WEIGHTS_DIR = Path(os.environ.get("MS2021_WEIGHTS") or Path(__file__).resolve().parents[2] / "weights")
 MANIFEST = "manifest.json"
 KINDS = ("il", "dt")
 
