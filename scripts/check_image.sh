@@ -7,7 +7,8 @@
 # Checks: the image runs as a non-root user; lavapipe is the Vulkan device; the kit's own entry scores a
 # drawer and a chair level (success 1), the chair one as an arbitrary `--user`; an entry mounted from outside
 # that ships its own `submission` package is the one scored (zero actions: success 0); every entry under
-# tests/entries/ runs without an error; results are read back from the mounted /out. Prints the build time,
+# tests/entries/ (2021-API entries: old gym, set_env_mode, mani_skill.env, 4-tuple step) runs 20 steps without an
+# error; no dev package or test is inside; results are read back from the mounted /out. Prints the build time,
 # the image size and the scores. Not part of `make test` (minutes): run it whenever the Dockerfile,
 # scripts/setup.sh or the requirements change.
 #
@@ -141,6 +142,10 @@ evaluate() {
 }
 
 record "user inside the image (id -u)" "$("$ENGINE" run --rm --entrypoint id "$TAG" -u)" "1000"
+record "no dev packages, tests or benchmarks inside" "$("$ENGINE" run --rm --entrypoint /kit/.venv/bin/python "$TAG" -c \
+  'import importlib.util as u, os; print(any(u.find_spec(m) for m in ("pytest", "git", "jedi", "mplib")) or os.path.exists("/kit/tests") or os.path.exists("/kit/benchmarks"))')" "False"
+record "build argument TORCH_INDEX_URL not in the run-time env" \
+  "$("$ENGINE" image inspect "$TAG" --format '{{.Config.Env}}' | grep -c TORCH_INDEX_URL)" "0"
 record "Vulkan device is lavapipe" \
   "$("$ENGINE" run --rm --entrypoint /kit/.venv/bin/python "$TAG" -c 'import sapien; print(sapien.render.get_device_summary())' 2>&1 | grep -c 'llvmpipe')" "1"
 

@@ -80,11 +80,14 @@ def _resolved(path_entry: str) -> str:
 
 def import_entry(entry_dir: Path):
     """Import `UserPolicy` from `<entry_dir>/user_solution.py` the way the 2021 evaluator did, with the
-    entry's folder first on sys.path."""
+    entry's folder first on sys.path and the 2021 API (old gym ids, `mani_skill.env`) importable."""
     entry_dir = Path(entry_dir).resolve()
     path = entry_dir / f"{ENTRY_MODULE}.py"
     if not path.is_file():
         raise FileNotFoundError(f"no {ENTRY_MODULE}.py in {entry_dir}")
+    from ..api2021.imports import install_2021_imports
+
+    install_2021_imports()  # `import gym` with the 2021 ids, `import mani_skill.env`: only for entries
     cached = _last_import.get(entry_dir)
     if cached is not None and sys.modules.get(ENTRY_MODULE) is cached:
         return cached.UserPolicy

@@ -1,0 +1,126 @@
+"""2021 entries run unchanged: old `gym` with the 2021 ids, the 2021 env API, `import mani_skill.env`.
+
+The entries under tests/entries/ are written against the 2021 documentation, not against this kit."""
+import csv
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+ENTRIES = ROOT / "tests" / "entries"
+ENTRIES_2021 = ["gym_random", "set_env_mode", "mani_skill_env", "own_env_4tuple"]
+
+
+@pytest.fixture
+def api2021():
+    from maniskill2021.api2021.imports import install_2021_imports, uninstall_2021_imports
+
+    install_2021_imports()
+    yield
+    uninstall_2021_imports()
+
+
+def run_python(code_or_args, cwd, pythonpath=None):
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    if pythonpath:
+        env["PYTHONPATH"] = str(pythonpath)
+    args = ["-c", code_or_args] if isinstance(code_or_args, str) else list(map(str, code_or_args))
+    return subprocess.run([sys.executable, *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
+
+
+def test_plain_import_needs_no_gym_and_adds_no_mani_skill_env():
+    proc = run_python(
+        "import sys, maniskill2021, maniskill2021.evaluation, maniskill2021.api2021.imports\n"
+        "assert 'gym' not in sys.modules, 'maniskill2021 imported gym'\n"
+        "try:\n    import mani_skill.env\nexcept ModuleNotFoundError:\n    print('NO-ALIAS')\n", ROOT)
+    assert proc.returncode == 0 and "NO-ALIAS" in proc.stdout, proc.stderr[-2000:]
+
+
+def test_gym_make_gives_a_lazy_env_with_the_2021_api(api2021):
+    import gym
+
+    start = time.perf_counter()
+    env = gym.make("OpenCabinetDrawer-v0", obs_mode="state")
+    made_in = time.perf_counter() - start
+    try:
+        assert isinstance(env, gym.Env) and env._env is None, "gym.make must build no simulator"
+        assert made_in < 1.0, f"gym.make took {made_in:.2f} s"
+        assert isinstance(env.action_space, gym.spaces.Box) and env.action_space.shape == (13,)
+        assert env.action_space.dtype == np.float32 and env.obs_mode == "state" and env.reward_type == "dense"
+        with pytest.raises(RuntimeError, match="reset"):
+            env.step(env.action_space.sample())
+        with pytest.raises(ValueError, match="obs_mode"):
+            env.set_env_mode(obs_mode="depth")
+        with pytest.raises(ValueError, match="reward_type"):
+            env.set_env_mode(reward_type="shaped")
+        obs = env.reset(level=3)
+        assert env.level == 3 and isinstance(obs, np.ndarray) and env.observation_space.contains(obs.astype(np.float32))
+        assert isinstance(env.observation_space, gym.spaces.Box)
+        result = env.step(env.action_space.sample())
+        assert len(result) == 4 and isinstance(result[2], bool) and "eval_info" in result[3]
+        assert np.isfinite(result[1])
+        env.set_env_mode(obs_mode="pointcloud", reward_type="sparse")  # a new mode: the next reset rebuilds
+        assert env._env is None and (env.obs_mode, env.reward_type) == ("pointcloud", "sparse")
+        with pytest.raises(RuntimeError, match="reset"):
+            env.step(env.action_space.sample())
+        env.seed(7)
+        assert env.seed(7) == [7]
+    finally:
+        env.close()
+    with pytest.raises(gym.error.Error):
+        gym.make("OpenCabinetWindow-v0")
+
+
+def test_2021_observation_space_is_made_of_gym_spaces(api2021):
+    import gym
+    import gymnasium
+
+    from maniskill2021.api2021.env import to_gym_space
+
+    ours = gymnasium.spaces.Dict({"agent": gymnasium.spaces.Box(-np.inf, np.inf, (38,), np.float32),
+                                  "pointcloud": gymnasium.spaces.Dict({"seg": gymnasium.spaces.MultiBinary([5, 3])})})
+    theirs = to_gym_space(ours)
+    assert isinstance(theirs, gym.spaces.Dict) and isinstance(theirs["agent"], gym.spaces.Box)
+    assert theirs["agent"].shape == (38,) and isinstance(theirs["pointcloud"]["seg"], gym.spaces.MultiBinary)
+
+
+def test_mani_skill_env_alias_registers_the_ids_and_leaves_mani_skill_alone(api2021):
+    import mani_skill.env  # noqa: F401
+    import mani_skill.envs  # ManiSkill3's own subpackage is untouched
+
+    import gym
+
+    assert set(mani_skill.env.ENV_IDS) <= set(gym.envs.registry)
+    assert Path(mani_skill.__file__).parent.name == "mani_skill"
+
+
+def scores_of_local_eval(out: Path) -> list[dict]:
+    return [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines() if line.strip()]
+
+
+@pytest.mark.parametrize("entry", ENTRIES_2021)
+def test_2021_entry_runs_unchanged_on_local_eval(entry, tmp_path):
+    out = tmp_path / "run"
+    proc = run_python([ROOT / "tools" / "local_eval.py", "--solution-dir", ENTRIES / entry, "--tasks", "OpenCabinetDrawer-v0",
+                       "--splits", "test", "--episodes", "1", "--max-steps", "5", "--out", out], tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    episodes = scores_of_local_eval(out)
+    assert len(episodes) == 1 and episodes[0]["error"] is None, episodes[0].get("traceback")
+    assert episodes[0]["steps"] == 5 and not episodes[0]["success"]
+
+
+@pytest.mark.parametrize("entry", ENTRIES_2021)
+def test_2021_entry_runs_unchanged_on_evaluate_policy(entry, tmp_path):
+    proc = run_python([ROOT / "tools" / "evaluate_policy.py", "--env", "OpenCabinetDrawer-v0", "--split", "test",
+                       "--level-list", "2000", "--max-steps", "5"], tmp_path, pythonpath=ENTRIES / entry)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert not (tmp_path / "error.log").exists(), (tmp_path / "error.log").read_text()
+    with open(tmp_path / "eval_results.csv") as f:
+        header, row = list(csv.reader(f))
+    assert row[header.index("success")] == "0.0000"
