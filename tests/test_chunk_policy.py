@@ -229,12 +229,10 @@ def test_dt_member_starts_from_its_il_and_the_ensemble_runs_both(tmp_path):
     with pytest.raises(SystemExit, match="not a member setting"):
         train_policy.settings_of({"settings": {}}, ["chunk_size=3"])
     # a manifest that mixes chunk members with the single-step networks cannot be averaged
-    manifest = json.loads((weights / "manifest.json").read_text())
-    legacy = json.loads((ROOT / "weights" / "manifest.json").read_text())
-    door_legacy = next(m for m in legacy["members"] if m["task"] == "OpenCabinetDoor" and m["kind"] == "il"
-                       and m.get("config", {}).get("arch") != "chunk")
-    (weights / door_legacy["file"]).write_bytes((ROOT / "weights" / door_legacy["file"]).read_bytes())
-    manifest["members"].append(door_legacy)
-    (weights / "manifest.json").write_text(json.dumps(manifest))
+    from submission.learned.checkpoints import save_member
+    from submission.learned.networks import ILConfig, ILNet
+
+    single_step = ILConfig(agent_dim=agent_layout(DOOR).dim, action_dim=13, n_masks=3, n_arms=1, embed=8, width=16)
+    save_member(ILNet(single_step), "il", single_step.to_dict(), DOOR, weights, "single_step.pt", {})
     with pytest.raises(WeightsError, match="mix chunk and single-step"):
         EnsemblePolicy(DOOR, weights_dir=weights)

@@ -171,6 +171,8 @@ def generate(args) -> None:
             index["tried_levels"].append(r["level"])
             if len(r["actions"]) and (learner is not None or bool(r["success"][-1])):
                 i = len(index["episodes"])
+                if f"traj_{i}" in h5:  # written by a run that stopped before its index was saved
+                    del h5[f"traj_{i}"]
                 g = h5.create_group(f"traj_{i}")
                 for key in ("actions", "expert_actions", "env_states", "agent", "success"):
                     g.create_dataset(key, data=r[key], compression="gzip")
