@@ -1,4 +1,5 @@
-"""The evaluator end to end on tiny runs: outputs, resume, a crashing user_solution, the 2021 command line."""
+"""The evaluator end to end on tiny runs: outputs, resume, a crashing user_solution, the 2021 command line.
+(Entries that crash their worker, hang or eat memory: test_supervisor.py.)"""
 import csv
 import json
 import sys
@@ -49,8 +50,8 @@ def test_tiny_run_writes_the_score_sheet_and_resumes(tmp_path):
     with open(out / "results.csv") as f:
         rows = list(csv.DictReader(f))
     assert rows[0]["env_id"] == "MoveBucket-v0" and rows[0]["episodes"] == "1"
-    # resume: the finished episode is kept, only the new level runs
-    assert local_eval.main(args(2) + ["--resume"]) == 0
+    # resume: the finished episode is kept, only the new level runs (here in-process, the unprotected debug mode)
+    assert local_eval.main(args(2) + ["--resume", "--workers", "0"]) == 0
     eps = lines(out / "episodes.jsonl")
     assert [e["level"] for e in eps] == [1000, 1001]
     assert json.loads((out / "results.json").read_text())["episodes"]["MoveBucket-v0/train"] == 2
@@ -61,8 +62,9 @@ def test_crashing_policy_is_recorded_and_the_run_goes_on(tmp_path):
     sol.mkdir()
     (sol / "user_solution.py").write_text(CRASHING_SOLUTION)
     out = tmp_path / "run"
+    # the run goes on, and its exit status says that episodes errored
     assert local_eval.main(["--solution-dir", str(sol), "--tasks", "PushChair-v0", "--splits", "test", "--episodes", "2",
-                            "--max-steps", "4", "--out", str(out)]) == 0
+                            "--max-steps", "4", "--out", str(out)]) == 1
     eps = lines(out / "episodes.jsonl")
     assert len(eps) == 2 and all("deliberate crash" in e["error"] for e in eps)
     assert all(e["steps"] == 1 and "Traceback" in e["traceback"] for e in eps)

@@ -6,6 +6,8 @@
 
 `--level-range A-B` means levels range(A, B) (default 100-110); `--level-list 1,3,5` overrides it. The CSV has
 the 2021 header `env, <eval_info keys>` and one row of means (success rate and each flag at episode end).
+The episodes run in a watched worker process under time and memory limits (a crash or hang of the entry is an
+error of that level, and the next level runs); `--in-process` runs them here instead, unprotected, for debugging.
 """
 from __future__ import annotations
 
@@ -44,33 +46,45 @@ def main(argv=None) -> int:
     p.add_argument("--result-path", type=Path, default=Path("./eval_results.csv"))
     p.add_argument("--error-path", type=Path, default=Path("./error.log"))
     p.add_argument("--max-steps", type=int, default=None, help="cap steps per episode (smoke tests)")
+    p.add_argument("--in-process", action="store_true",
+                   help="run the episodes in this process, unprotected (no time limits, no memory cap), for debugging")
+    from maniskill2021.evaluation.supervisor import add_limit_arguments, limits_from_args, run_jobs
+
+    add_limit_arguments(p)
     args = p.parse_args(argv)
+    try:
+        limits = None if args.in_process else limits_from_args(args)
+    except ValueError as err:
+        p.error(str(err))
     if "-v0" not in args.env:
         p.error("the env name must contain -v0, e.g. OpenCabinetDrawer-v0")
 
-    import maniskill2021
-    from maniskill2021.evaluation import run_episode
-    from maniskill2021.evaluation.policies import import_user_solution
-
     try:
         solution_dir = solution_dir_from_pythonpath()
-        print(f"Evaluating the entry {solution_dir.resolve() / 'user_solution.py'}", file=sys.stderr)
-        policy = import_user_solution(solution_dir)(args.env)
     except Exception as err:
         args.error_path.write_text(f"Error importing user policy: {type(err).__name__}: {err}\n{traceback.format_exc()}")
         print(f"Error importing user policy: {err}", file=sys.stderr)
         return 1
-    env = maniskill2021.make(args.env, obs_mode=getattr(policy, "obs_mode", "pointcloud"), split=args.split)
+    print(f"Evaluating the entry {solution_dir.resolve() / 'user_solution.py'}", file=sys.stderr)
     totals: dict[str, int] = {}
     levels = parse_levels(args.level_range, args.level_list)
     errors = []
     from tqdm import tqdm
 
-    for level in tqdm(levels, desc=args.env):
-        result = run_episode(env, policy, args.env, args.split, level, max_steps=args.max_steps)
-        if result.error:
-            errors.append(f"Error evaluating user policy on level {level}: {result.error}\n{result.traceback}")
-        for key, value in result.eval_info.items():
+    # the worker imports and constructs the entry (as UserPolicy(env_name)), then builds the env in its obs_mode
+    config = {"policy": "user_solution", "solution_dir": str(solution_dir), "max_steps": args.max_steps}
+    jobs = [(args.env, args.split, level) for level in levels]
+    results = sorted(tqdm(run_jobs(jobs, config, limits), total=len(jobs), desc=args.env), key=lambda r: r["level"])
+    if all(r.get("error_stage") in ("boot", "setup") for r in results):  # no level got past the import
+        first = results[0]
+        args.error_path.write_text(f"Error importing user policy: {first['error']}\n{first.get('traceback') or ''}")
+        print(f"Error importing user policy: {first['error']}", file=sys.stderr)
+        return 1
+    for result in results:
+        if result["error"]:
+            errors.append(f"Error evaluating user policy on level {result['level']}: {result['error']}\n"
+                          f"{result.get('traceback') or '(no traceback: the worker was lost)'}")
+        for key, value in result["eval_info"].items():
             totals[key] = totals.get(key, 0) + int(value)
     keys = list(totals)
     means = {k: totals[k] / len(levels) for k in keys}

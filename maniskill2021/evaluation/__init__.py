@@ -1,8 +1,10 @@
 """Leaderboard-mirroring local evaluation: fixed levels per split, success rate per (task, split), mean of 8."""
 from .episodes import EpisodeResult, run_episode
+from .jobs import EpisodeJobRunner
 from .levels import SPLIT_LEVEL_BASE, levels_for
 from .policies import POLICY_KINDS, load_policy
 from .report import LEADERBOARD_ORDER, summarize
+from .supervisor import EpisodeSupervisor, Limits
 
-__all__ = ["EpisodeResult", "run_episode", "SPLIT_LEVEL_BASE", "levels_for", "POLICY_KINDS", "load_policy",
-           "LEADERBOARD_ORDER", "summarize"]
+__all__ = ["EpisodeResult", "run_episode", "EpisodeJobRunner", "SPLIT_LEVEL_BASE", "levels_for", "POLICY_KINDS",
+           "load_policy", "LEADERBOARD_ORDER", "summarize", "EpisodeSupervisor", "Limits"]

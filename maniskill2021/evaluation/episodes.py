@@ -5,7 +5,7 @@ import hashlib
 import time
 import traceback
 from dataclasses import asdict, dataclass, field
-from typing import Optional
+from typing import Callable, Optional
 
 import numpy as np
 
@@ -26,6 +26,8 @@ class EpisodeResult:
     subtask: Optional[str] = None
     failure: Optional[str] = None
     error: Optional[str] = None
+    error_kind: Optional[str] = None  # "error" (the entry raised or acted wrongly), "crash" (its worker died), "timeout"
+    error_stage: Optional[str] = None  # where it stopped: "boot", "setup", "reset", "act" or "step"
     traceback: Optional[str] = None
     final_agent_sha1: Optional[str] = None  # fingerprint of the last agent vector: backends must agree on it
 
@@ -33,21 +35,39 @@ class EpisodeResult:
         return asdict(self)
 
 
+Watch = Callable[[str, EpisodeResult], None]
+
+
 def run_episode(env, policy, env_id: str, split: str, level: int, max_steps: Optional[int] = None,
-                frames: Optional[list] = None) -> EpisodeResult:
-    """Reset the policy, then the env at `level`, and step until done (or `max_steps`)."""
+                frames: Optional[list] = None, watch: Optional[Watch] = None) -> EpisodeResult:
+    """Reset the policy, then the env at `level`, and step until done (or `max_steps`).
+
+    `watch(stage, result)` hears each stage as it begins ("reset", then "act" and "step" for every step): a
+    supervisor in another process needs it to tell a slow decision from a slow simulator.
+    """
     result = EpisodeResult(env_id, split, level)
     start = time.perf_counter()
     decide = []
+    stage = "reset"
+
+    def enter(name: str) -> None:
+        nonlocal stage
+        stage = name
+        if watch is not None:
+            watch(name, result)
+
     try:
+        enter("reset")
         policy.reset() if hasattr(policy, "reset") else None
         obs, info = env.reset(seed=level)
         result.model_id = info.get("model_id")
         done = False
         while not done:
+            enter("act")
             t = time.perf_counter()
             action = policy.act(obs)
             decide.append((time.perf_counter() - t) * 1000)
+            enter("step")
             obs, _, terminated, truncated, info = env.step(action)
             result.steps += 1
             result.eval_info = {k: bool(v) for k, v in info["eval_info"].items()}
@@ -59,6 +79,7 @@ def run_episode(env, policy, env_id: str, split: str, level: int, max_steps: Opt
         result.final_agent_sha1 = hashlib.sha1(np.ascontiguousarray(obs["agent"] if isinstance(obs, dict) else obs).tobytes()).hexdigest()
     except Exception as err:  # recorded as the 2021 error.log did; the run goes on
         result.error = f"{type(err).__name__}: {err}"
+        result.error_kind, result.error_stage = "error", stage
         result.traceback = traceback.format_exc()
     status = getattr(policy, "status", None)
     if isinstance(status, dict):

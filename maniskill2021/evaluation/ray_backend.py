@@ -1,38 +1,64 @@
-"""Episodes as Ray tasks: one actor per worker keeps its env and policy warm, results stream back as they finish.
+"""Episodes as Ray tasks: one actor per worker, each with its own watched child process, results stream back.
 
-The actors run the very same `run_job` as the local process pool, so for the same levels the two backends
-produce the same episodes (checked by a test on the final agent-vector fingerprint).
+An actor runs its episodes through a one-worker `EpisodeSupervisor`, so the entry runs in a child process of the
+actor under the same limits as on the local backend: a crash or a hang costs the child, not the actor. The child
+runs the same `EpisodeJobRunner` as the local workers, so for the same levels the two backends produce the same
+episodes (checked by a test on the final agent-vector fingerprint). Should an actor itself die (its node lost, or
+the entry killing it), the episode it was running is recorded as a crash and a fresh actor takes its place (a
+call sent to an actor Ray is still restarting fails as "unavailable", so the dead one is not reused).
 """
 from __future__ import annotations
 
 import sys
+import time
 from pathlib import Path
 from typing import Iterator
+
+# an actor answers within its child's limits (start, set-up, episode) plus the time to replace that child; past
+# this much more, the actor itself is taken to be stuck and is killed (and replaced)
+ACTOR_BACKSTOP_MARGIN_S = 120.0
 
 
 def _actor_class():
     import ray
 
-    @ray.remote(num_cpus=1)
+    @ray.remote(num_cpus=1, max_restarts=0, max_task_retries=0)
     class EpisodeWorker:
-        def __init__(self, config: dict, root: str):
+        def __init__(self, config: dict, limits: dict, root: str):
             if root not in sys.path:
                 sys.path.insert(0, root)
-            sys.path.insert(0, str(Path(root) / "tools"))
-            import local_eval
+            from maniskill2021.evaluation.supervisor import EpisodeSupervisor, Limits
 
-            self._local_eval = local_eval
-            local_eval._worker_init(config)
+            self._supervisor = EpisodeSupervisor(config, Limits(**limits), workers=1)
 
         def run(self, job) -> dict:
-            return self._local_eval.run_job(tuple(job))
+            [result] = list(self._supervisor.run([tuple(job)]))
+            return result
 
     return EpisodeWorker
 
 
-def run_on_ray(address: str, jobs: list, config: dict, workers: int, root: Path) -> Iterator[dict]:
-    import ray
+def actor_loss_record(job, err: Exception, stuck: bool) -> dict:
+    """The episode of an actor that died (or was killed as stuck) before answering."""
+    from .episodes import EpisodeResult
 
+    first_line = next((line.strip() for line in str(err).splitlines() if line.strip()), type(err).__name__)[:300]
+    if stuck:
+        error, kind = f"timeout: the Ray actor did not answer within its limits and was killed ({first_line})", "timeout"
+    else:
+        error, kind = f"worker died: Ray actor died ({type(err).__name__}: {first_line})", "crash"
+    env_id, split, level = job
+    return EpisodeResult(env_id, split, level, error=error, error_kind=kind).to_json()
+
+
+def run_on_ray(address: str, jobs: list, config: dict, workers: int, root: Path, limits=None) -> Iterator[dict]:
+    import ray
+    from ray.exceptions import RayActorError
+
+    from .supervisor import Limits
+
+    limits = limits or Limits()
+    backstop_s = 2 * limits.setup_s + limits.episode_s + ACTOR_BACKSTOP_MARGIN_S
     started_here = not ray.is_initialized()
     if started_here:
         if address == "local":
@@ -42,22 +68,53 @@ def run_on_ray(address: str, jobs: list, config: dict, workers: int, root: Path)
             ray.init(address=address, log_to_driver=False, runtime_env={"env_vars": {"PYTHONPATH": str(root)}})
     try:
         worker_cls = _actor_class()
-        actors = [worker_cls.remote(config, str(root)) for _ in range(max(workers, 1))]
-        pending = {}
+        limit_fields = {"decision_s": limits.decision_s, "episode_s": limits.episode_s, "setup_s": limits.setup_s,
+                        "memory_gb": limits.memory_gb}
+
+        def new_actor():
+            return worker_cls.remote(config, limit_fields, str(root))
+
+        actors = [new_actor() for _ in range(max(workers, 1))]
+        pending: dict = {}  # ref -> (actor, job, submitted at)
+        killed: set = set()
         queue = list(jobs)
+
+        def submit(actor) -> None:
+            job = queue.pop(0)
+            pending[actor.run.remote(job)] = (actor, job, time.monotonic())
+
         for actor in actors:
             if queue:
-                pending[actor.run.remote(queue.pop(0))] = actor
+                submit(actor)
         while pending:
-            done, _ = ray.wait(list(pending), num_returns=1)
+            done, _ = ray.wait(list(pending), num_returns=1, timeout=5.0)
+            if not done:
+                _kill_stuck_actors(pending, killed, backstop_s)
+                continue
             ref = done[0]
-            actor = pending.pop(ref)
+            actor, job, _ = pending.pop(ref)
+            try:
+                episode = ray.get(ref)
+            except RayActorError as err:
+                episode = actor_loss_record(job, err, stuck=ref in killed)
+                ray.kill(actor, no_restart=True)  # dead already, or half-alive: either way not to be reused
+                actor = new_actor()
             if queue:
-                pending[actor.run.remote(queue.pop(0))] = actor
-            yield ray.get(ref)
+                submit(actor)
+            yield episode
     finally:
         if started_here:
             ray.shutdown()
+
+
+def _kill_stuck_actors(pending: dict, killed: set, backstop_s: float) -> None:
+    import ray
+
+    now = time.monotonic()
+    for ref, (actor, _, submitted) in pending.items():
+        if ref not in killed and now - submitted > backstop_s:
+            ray.kill(actor, no_restart=True)
+            killed.add(ref)
 
 
 def map_on_ray(address: str, fn, jobs: list, workers: int, root: Path) -> Iterator:

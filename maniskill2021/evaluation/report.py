@@ -7,6 +7,60 @@ LEADERBOARD_ORDER = ("MoveBucket-v0", "OpenCabinetDoor-v0", "OpenCabinetDrawer-v
 SHORT_NAMES = {"MoveBucket-v0": "MoveBucket", "OpenCabinetDoor-v0": "OpenDoor", "OpenCabinetDrawer-v0": "OpenDrawer",
                "PushChair-v0": "PushChair"}
 SPLITS = ("train", "test")
+ERROR_KINDS = ("error", "crash", "timeout")
+ERROR_KIND_WORDS = {"error": "errored", "crash": "crashed", "timeout": "timed out"}
+FIRST_ERROR_CHARS = 300
+
+
+def error_kind(episode: dict) -> str | None:
+    if not episode.get("error"):
+        return None
+    return episode.get("error_kind") or "error"  # episodes recorded before kinds existed raised in the entry
+
+
+def problems(episodes: list[dict]) -> dict:
+    """{"<env_id>/<split>": {kind: {"count", "first_level", "first"}}} for the splits where episodes went wrong;
+    "first" is the error of the lowest level of that kind (deterministic whatever order the workers finished in)."""
+    out: dict = {}
+    for ep in sorted((e for e in episodes if error_kind(e)), key=lambda e: e["level"]):
+        kind = error_kind(ep)
+        entry = out.setdefault(f"{ep['env_id']}/{ep['split']}", {}).setdefault(
+            kind, {"count": 0, "first_level": ep["level"], "first": ep["error"][:FIRST_ERROR_CHARS]})
+        entry["count"] += 1
+    return {k: out[k] for k in sorted(out)}
+
+
+def problem_counts(kinds: dict) -> str:
+    return ", ".join(f"{kinds[k]['count'] if k in kinds else 0} {ERROR_KIND_WORDS[k]}" for k in ERROR_KINDS)
+
+
+def problems_text(summary: dict) -> str:
+    """Plain-text lines for the terminal: per split with problems, the counts and the first of each kind."""
+    lines = []
+    for key, kinds in summary.get("problems", {}).items():
+        lines.append(f"{key}: {problem_counts(kinds)} of {summary['episodes'][key]} episodes")
+        for kind in ERROR_KINDS:
+            if kind in kinds:
+                lines.append(f"    first {ERROR_KIND_WORDS[kind]} (level {kinds[kind]['first_level']}): {kinds[kind]['first']}")
+    return "\n".join(lines)
+
+
+def problems_markdown(summary: dict) -> str:
+    rows = summary.get("problems", {})
+    if not rows:
+        return "- none: every episode ran to its end"
+    lines = ["| split | episodes | " + " | ".join(ERROR_KIND_WORDS[k] for k in ERROR_KINDS) + " |",
+             "|---|---|" + "---|" * len(ERROR_KINDS)]
+    for key, kinds in rows.items():
+        lines.append(f"| {key} | {summary['episodes'][key]} | "
+                     + " | ".join(str(kinds[k]["count"]) if k in kinds else "0" for k in ERROR_KINDS) + " |")
+    lines.append("")
+    for key, kinds in rows.items():
+        for kind in ERROR_KINDS:
+            if kind in kinds:
+                first = kinds[kind]["first"].replace("`", "'")
+                lines.append(f"- {key}, first {ERROR_KIND_WORDS[kind]} (level {kinds[kind]['first_level']}): `{first}`")
+    return "\n".join(lines)
 
 
 def summarize(episodes: list[dict]) -> dict:
@@ -22,7 +76,8 @@ def summarize(episodes: list[dict]) -> dict:
         keys = sorted({f for e in v for f in e.get("eval_info", {})})
         flags[k] = {f: sum(bool(e.get("eval_info", {}).get(f)) for e in v) / len(v) for f in keys}
     final = sum(per_split.values()) / len(per_split) if per_split else 0.0
-    return {"final_score": final, "per_split": per_split, "episodes": counts, "errors": errors, "flags": flags}
+    return {"final_score": final, "per_split": per_split, "episodes": counts, "errors": errors, "flags": flags,
+            "problems": problems(episodes)}
 
 
 def leaderboard_columns(summary: dict) -> list[tuple[str, float | None]]:
