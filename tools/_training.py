@@ -156,6 +156,23 @@ class Timer:
         return time.time() - self.start
 
 
+def state_copy(net) -> dict:
+    return {k: v.detach().cpu().clone() for k, v in net.state_dict().items()}
+
+
+def train_step(net, opt, sched, train_loss_fn, clip: float) -> torch.Tensor:
+    """One update: a fresh batch's loss, backward, clipped gradients, optimizer and schedule step."""
+    net.train()
+    loss = train_loss_fn()
+    opt.zero_grad()
+    loss.backward()
+    torch.nn.utils.clip_grad_norm_(net.parameters(), clip)
+    opt.step()
+    if sched is not None:
+        sched.step()
+    return loss
+
+
 def fit(net, opt, train_loss_fn, val_loss_fn, iters: int, eval_every: int, desc: str, sched=None, clip: float = 1.0):
     """The loop both trainers share: step, clip, evaluate every `eval_every`, keep the best state.
 
@@ -167,14 +184,7 @@ def fit(net, opt, train_loss_fn, val_loss_fn, iters: int, eval_every: int, desc:
 
     history, best, best_state, timer = [], float("inf"), None, Timer()
     for it in trange(1, iters + 1, desc=desc):
-        net.train()
-        loss = train_loss_fn()
-        opt.zero_grad()
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(net.parameters(), clip)
-        opt.step()
-        if sched is not None:
-            sched.step()
+        loss = train_step(net, opt, sched, train_loss_fn, clip)
         if it % eval_every == 0 or it == iters:
             net.eval()
             with torch.no_grad():
@@ -182,7 +192,7 @@ def fit(net, opt, train_loss_fn, val_loss_fn, iters: int, eval_every: int, desc:
             history.append({"iter": it, "train_loss": float(loss.detach()), "val_loss": val, "seconds": timer()})
             score = val if val is not None else float(loss.detach())
             if score < best:
-                best, best_state = score, {k: v.detach().cpu().clone() for k, v in net.state_dict().items()}
+                best, best_state = score, state_copy(net)
     return history, best, best_state
 
 
@@ -264,13 +274,7 @@ def fit_resumable(net, opt, sched, train_loss_fn, val_loss_fn, iters: int, eval_
         print(f"resuming {checkpoint} at iteration {start}")
     elapsed = history[-1]["seconds"] if history else 0.0
     for it in trange(start + 1, iters + 1, desc=desc, initial=start, total=iters):
-        net.train()
-        loss = train_loss_fn()
-        opt.zero_grad()
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(net.parameters(), clip)
-        opt.step()
-        sched.step()
+        loss = train_step(net, opt, sched, train_loss_fn, clip)
         if it % eval_every == 0 or it == iters:
             net.eval()
             with torch.no_grad():
@@ -278,7 +282,7 @@ def fit_resumable(net, opt, sched, train_loss_fn, val_loss_fn, iters: int, eval_
             history.append({"iter": it, "train_loss": float(loss.detach()), "val_loss": val, "seconds": elapsed + timer()})
             score = val if val is not None else float(loss.detach())
             if score < best:
-                best, best_state = score, {k: v.detach().cpu().clone() for k, v in net.state_dict().items()}
+                best, best_state = score, state_copy(net)
             save_training_state(checkpoint, {"net": net.state_dict(), "opt": opt.state_dict(), "sched": sched.state_dict(),
                                              "rng": rng.get_state(), "torch_rng": torch.get_rng_state(), "history": history,
                                              "best": best, "best_state": best_state, "iter": it})
@@ -290,5 +294,5 @@ def fit_resumable(net, opt, sched, train_loss_fn, val_loss_fn, iters: int, eval_
         with torch.no_grad():
             val = val_loss_fn()
         best = val if val is not None else float("nan")
-        best_state = {k: v.detach().cpu().clone() for k, v in net.state_dict().items()}
+        best_state = state_copy(net)
     return history, best, best_state, True

@@ -164,20 +164,14 @@ def train(recipe_path: Path, name: str, data_paths: list[Path], out_dir: Path, r
     head = net if kind == "il" else net.il
 
     def loss_of(idx: np.ndarray, subsample: bool):
-        if kind == "il":
-            xs, ys = data.batch(idx)
-            if subsample:
-                xs = subsample_points(xs[:5], settings.train_points, rng) + xs[5:]
-            xs, ys = [x.to(device) for x in xs], [y.to(device) for y in ys]
-            return chunk_loss(head, net(*xs), *ys[:2], ys[3], ys[2], settings.finger_loss_weight)
-        win = row_windows(samples.arrays["episode"], samples.arrays["t"], idx, settings.context)
-        xs, ys = data.batch(win.reshape(-1))
+        # IL rows (B,); DT windows (B, context) of consecutive rows: one batch path for both
+        rows = idx if kind == "il" else row_windows(samples.arrays["episode"], samples.arrays["t"], idx, settings.context)
+        xs, ys = data.batch(rows.reshape(-1))
         if subsample:
             xs = subsample_points(xs[:5], settings.train_points, rng) + xs[5:]
-        b, k = win.shape
-        xs = [x.reshape(b, k, *x.shape[1:]).to(device) for x in xs]
-        ys = [y.reshape(b, k, *y.shape[1:]).to(device) for y in ys]
-        return chunk_loss(head, net(*xs), *ys[:2], ys[3], ys[2], settings.finger_loss_weight)
+        xs = [x.reshape(*rows.shape, *x.shape[1:]).to(device) for x in xs]
+        targets, fingers, finger_weights, valid = [y.reshape(*rows.shape, *y.shape[1:]).to(device) for y in ys]
+        return chunk_loss(head, net(*xs), targets, fingers, valid, finger_weights, settings.finger_loss_weight)
 
     def val_loss():
         if not len(val_idx):
