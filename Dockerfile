@@ -33,6 +33,8 @@ RUN RUNTIME_ONLY=1 bash scripts/setup.sh && \
     apt-get clean && rm -rf /root/.cache/pip /var/lib/apt/lists/*
 
 COPY . .
+# The kit itself (pyproject.toml), editable in /kit; its dependencies are all installed above.
+RUN RUNTIME_ONLY=1 SKIP_SYSTEM_PACKAGES=1 bash scripts/setup.sh
 # GPU hosts: the NVIDIA container toolkit mounts the driver; Vulkan also needs its ICD manifest.
 # The caches are generated here, as root, and must stay readable by whichever user runs the image.
 RUN if [ "$RENDER" = gpu ]; then \
@@ -46,7 +48,7 @@ RUN if [ "$RENDER" = gpu ]; then \
     install -d -m 0755 -o evaluator -g evaluator /out && \
     .venv/bin/python tools/make_objects.py && \
     .venv/bin/python -c "from maniskill2021.robots import patched_urdf; patched_urdf(1); patched_urdf(2)" && \
-    .venv/bin/python -m compileall -q maniskill2021 submission tools user_solution.py
+    .venv/bin/python -m compileall -q spec2021 maniskill2021 submission tools user_solution.py
 
 USER ${EVALUATOR_UID}:${EVALUATOR_UID}
 # The 2021 command line writes ./eval_results.csv and ./error.log: here, into the /out volume.

@@ -3,9 +3,9 @@ PY := .venv/bin/python
 SETUP_STAMP := .venv/.setup-done
 export XDG_RUNTIME_DIR ?= /tmp/xdg-runtime-$(shell id -u)
 
-.PHONY: setup eval test bench objects pictures clean-cache
+.PHONY: setup eval test test-fast bench objects pictures clean-cache
 
-$(SETUP_STAMP): requirements.txt requirements-dev.txt scripts/setup.sh
+$(SETUP_STAMP): requirements.txt requirements-dev.txt scripts/setup.sh pyproject.toml
 	bash scripts/setup.sh
 	touch $(SETUP_STAMP)
 
@@ -25,13 +25,21 @@ eval: $(SETUP_STAMP)
 
 pictures: $(SETUP_STAMP)
 	@mkdir -p $(XDG_RUNTIME_DIR)
-	for env in OpenCabinetDoor-v0 OpenCabinetDrawer-v0 PushChair-v0 MoveBucket-v0; do \
+	for env in $$($(PY) -c "import spec2021; print(*spec2021.env_ids())"); do \
 	  for split in train test; do $(PY) tools/show_task.py $$env --split $$split --seed 3 --out results/pictures || exit 1; done; \
 	done
 
+# Everything (CI): the linter, then every test, the closed-loop HRM score guards (marked slow) included.
 test: $(SETUP_STAMP)
 	@mkdir -p $(XDG_RUNTIME_DIR)
+	$(PY) -m ruff check .
 	$(PY) -m pytest -q tests
+
+# The inner loop: the linter and the tests not marked slow (no long closed-loop episodes).
+test-fast: $(SETUP_STAMP)
+	@mkdir -p $(XDG_RUNTIME_DIR)
+	$(PY) -m ruff check .
+	$(PY) -m pytest -q -m "not slow" tests
 
 bench: $(SETUP_STAMP)
 	$(PY) benchmarks/env_speed.py

@@ -3,19 +3,15 @@
 
     python benchmarks/decision_time.py [--levels 1000 2000] [--policy hrm|ensemble|il|dt]
 
-Budgets from the issues: the HRM <= 5 ms median, the learned ensemble <= 50 ms on this CPU.
+Budgets: the HRM <= 5 ms median, the learned ensemble <= 50 ms on a 2-core CPU.
 """
 from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from spec2021 import env_ids
 
-import numpy as np
-
-TASKS = ["OpenCabinetDoor-v0", "OpenCabinetDrawer-v0", "PushChair-v0", "MoveBucket-v0"]
 BUDGET_MS = {"hrm": 5.0, "ensemble": 50.0, "il": 50.0, "dt": 50.0}
 
 
@@ -23,7 +19,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--levels", type=int, nargs="+", default=[1000, 2000])
     p.add_argument("--policy", default="hrm")
-    p.add_argument("--tasks", nargs="+", default=TASKS)
+    p.add_argument("--tasks", nargs="+", default=list(env_ids()))
     args = p.parse_args(argv)
 
     import maniskill2021

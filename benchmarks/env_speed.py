@@ -16,9 +16,9 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
 import numpy as np
+
+from spec2021 import env_ids
 
 
 def rss_mb() -> float:
@@ -30,7 +30,7 @@ def rss_mb() -> float:
 
 
 def bare_render_ms(n_frames: int) -> list[float]:
-    """Three MS1 cameras over an otherwise empty scene: only the ground box and the same 2021 lights."""
+    """Three 2021 cameras over an otherwise empty scene: only the ground box and the same 2021 lights."""
     import sapien
 
     from maniskill2021.tasks import base as B
@@ -100,7 +100,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=100)
     parser.add_argument("--resets", type=int, default=5)
-    parser.add_argument("--tasks", nargs="*", default=["OpenCabinetDoor-v0", "OpenCabinetDrawer-v0", "PushChair-v0", "MoveBucket-v0"])
+    parser.add_argument("--tasks", nargs="*", default=list(env_ids()))
     parser.add_argument("--full-robot-visuals", action="store_true", help="render the original robot meshes")
     parser.add_argument("--out", type=Path, default=Path("results/bench"))
     args = parser.parse_args(argv)
@@ -125,10 +125,10 @@ def main(argv=None) -> int:
     header = "| config | step ms median | step ms p90 | reset ms | reset (new model) ms | RSS MB |"
     lines = [header, "|---|---|---|---|---|---|"]
     for r in rows:
-        fmt = lambda k: f"{r[k]:.1f}" if k in r else "-"
+        fmt = lambda k, r=r: f"{r[k]:.1f}" if k in r else "-"
         lines.append(f"| {r['config']} | {fmt('median_ms')} | {fmt('p90_ms')} | {fmt('reset_ms')} | {fmt('reset_new_model_ms')} | {fmt('rss_mb')} |")
     lines.append("")
-    lines.append(f"slowest pointcloud step / bare render = {ratio:.2f}x (acceptance: <= 1.5x); {args.steps} steps per row, "
+    lines.append(f"slowest pointcloud step / bare render = {ratio:.2f}x; {args.steps} steps per row, "
                  f"random actions, robot visuals {'full' if args.full_robot_visuals else 'simplified'}")
     table = "\n".join(lines)
     print(table)

@@ -1,7 +1,8 @@
-"""The four SAPIEN ManiSkill Challenge 2021 tasks, re-implemented on ManiSkill3.
+"""The SAPIEN ManiSkill Challenge 2021 tasks, re-implemented on ManiSkill3.
 
-Importing this package registers `OpenCabinetDoor-v0`, `OpenCabinetDrawer-v0`, `PushChair-v0` and
-`MoveBucket-v0` with gymnasium (2021-format observations) and the raw ManiSkill3 envs as `MS1<Task>-v0`.
+Importing this package registers every task of the registry (`spec2021.TASKS`: OpenCabinetDoor,
+OpenCabinetDrawer, PushChair, MoveBucket) with gymnasium under its 2021 id (2021-format observations, the
+2021 wrapper) and the raw ManiSkill3 env as `ms3/<Task>-v0`.
 """
 from __future__ import annotations
 
@@ -17,37 +18,39 @@ if not (_given_runtime and os.path.isdir(_given_runtime) and os.access(_given_ru
     os.makedirs(_runtime, mode=0o700, exist_ok=True)
     os.environ["XDG_RUNTIME_DIR"] = _runtime
 
-import gymnasium as gym
+import gymnasium as gym  # noqa: E402 (after the runtime-dir set-up above)
 
-from .layout import TASK_ARMS, task_name
+from spec2021 import env_ids, task_spec  # noqa: E402
 
-from .tasks import TASK_CLASSES
-from .wrappers import MS1Wrapper
+from .tasks import TASK_CLASSES, env_class  # noqa: E402
+from .wrappers import Wrapper2021  # noqa: E402
 
-ENV_IDS = tuple(f"{t}-v0" for t in TASK_ARMS)
+ENV_IDS = env_ids()
 
 
 def make(env_id: str, obs_mode: str = "pointcloud", split: str = "train", objects: str = "procedural",
-         reward_mode: str = "dense", **kwargs) -> MS1Wrapper:
+         reward_mode: str = "dense", **kwargs) -> Wrapper2021:
     """Build a 2021-format env: numpy unbatched obs, 10-step success rule, 200-step episodes.
 
     kwargs go to the ManiSkill3 env (e.g. `render_mode="rgb_array"`, `model_ids=[...]`,
     `simplified_robot_visuals=False` for the full robot meshes).
     """
-    if env_id not in ENV_IDS and env_id not in TASK_ARMS:
-        raise ValueError(f"unknown env id {env_id!r}; available: {list(ENV_IDS)}")
-    env_cls = TASK_CLASSES[task_name(env_id)]
-    return MS1Wrapper(env_cls(obs_mode=obs_mode, split=split, objects=objects, reward_mode=reward_mode, **kwargs))
+    env_cls = env_class(task_spec(env_id).name)  # an unknown id is a ValueError listing the known ones
+    return Wrapper2021(env_cls(obs_mode=obs_mode, split=split, objects=objects, reward_mode=reward_mode, **kwargs))
 
 
-def _register_2021_ids() -> None:
-    for env_id in ENV_IDS:
+def register_gym_ids() -> None:
+    """Register every task of the registry with gymnasium under its 2021 id (idempotent: a task registered
+    later with spec2021.register_task gets its id by calling this again)."""
+    for env_id in env_ids():
+        if env_id in gym.envs.registry:
+            continue
         gym.register(id=env_id, entry_point=make, kwargs={"env_id": env_id}, disable_env_checker=True,
                      order_enforce=False)
     # mani-skill ships a different OpenCabinetDrawer-v1 (Fetch); ours is the 2021 v0 on purpose.
-    warnings.filterwarnings("ignore", message=r".*OpenCabinetDrawer-v0.* is out of date.*")
+    warnings.filterwarnings("ignore", message=r".*OpenCabinetDrawer-v\d+.* is out of date.*")
 
 
-_register_2021_ids()
+register_gym_ids()
 
-__all__ = ["ENV_IDS", "make", "MS1Wrapper", "TASK_CLASSES"]
+__all__ = ["ENV_IDS", "make", "register_gym_ids", "Wrapper2021", "TASK_CLASSES"]

@@ -94,10 +94,24 @@ install_python_packages() {
   echo "$want" > "$stamp"
 }
 
+# The kit itself, editable (pyproject.toml: no dependencies of its own, all of them are pinned above). Skipped
+# where there is no pyproject.toml yet: the image installs its dependencies before it copies the code.
+install_kit() {
+  [ -f pyproject.toml ] || { log "no pyproject.toml here: the kit itself is not installed"; return; }
+  local py="$VENV/bin/python"
+  if "$py" -c "import spec2021, sys; from pathlib import Path; sys.exit(Path(spec2021.__file__).parents[1] != Path.cwd())" 2>/dev/null \
+     && [ "$VENV/.kit-installed" -nt pyproject.toml ]; then
+    log "kit already installed from $(pwd)"; return
+  fi
+  "$py" -m pip install -q --no-deps --no-build-isolation -e .
+  touch "$VENV/.kit-installed"
+}
+
 main() {
   cd "$(dirname "$0")/.."
   install_system_packages
   install_python_packages
+  install_kit
   log "done"
 }
 

@@ -10,6 +10,8 @@ ENV_ID=${1:?usage: train_weights.sh ENV_ID}
 source "$(dirname "$0")/_common.sh"
 RECIPE=weights/recipes/$ENV_ID.json
 WORKERS=${WORKERS:-1}
+# WEIGHTS_OUT=DIR writes the members into another folder (its own manifest.json), e.g. to evaluate before shipping.
+WEIGHTS_OUT=${WEIGHTS_OUT:-weights}
 OUT=demos/$ENV_ID
 [ -f "$RECIPE" ] || { echo "no recipe $RECIPE" >&2; exit 1; }
 recipe() { $PY -c "import json,sys; r=json.load(open('$RECIPE')); print(eval(sys.argv[1], {'r': r}))" "$1"; }
@@ -18,6 +20,6 @@ $PY tools/generate_demos.py --env "$ENV_ID" --episodes "$(recipe "r['demos']['ep
     --level-base "$(recipe "r['demos']['level_base']")" --noise "$(recipe "r['demos']['noise']")" \
     --workers "$WORKERS" --out "$OUT"
 for member in $(recipe "' '.join(m['file'] for m in r['members'])"); do
-  $PY tools/train_policy.py --recipe "$RECIPE" --member "$member" --data "$OUT/samples.h5" \
+  $PY tools/train_policy.py --recipe "$RECIPE" --member "$member" --data "$OUT/samples.h5" --out-dir "$WEIGHTS_OUT" \
       --run-dir "runs/${member%.pt}" --resume
 done

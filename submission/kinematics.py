@@ -1,7 +1,7 @@
 """Forward kinematics and Jacobians of the 2021 mobile Panda, from the agent vector alone.
 
 The 2021 kit recovered the hand pose from obs['agent'] with FK (utils/ee.py); we do the same with the chain
-constants of the URDF (spec 2.1), in plain numpy, so a policy can steer its fingertips in Cartesian space.
+constants of the URDF (docs/spec_2021.md §2.1), in plain numpy, so a policy can steer its fingertips in Cartesian space.
 """
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from .layout import ARM_JOINTS, ARM_SIDES, AgentLayout
+from spec2021 import ARM_JOINTS, ARM_SIDES, AgentLayout
 
 BODY_Z = 0.1315  # waist joint above the lift
 SHOULDER = {"right": ((0.08083, -0.3012, 0.2885), (1.57079, 0.0, 0.0)),
@@ -81,20 +81,34 @@ def agent_hand_pose(agent: np.ndarray, layout: AgentLayout, side: str = "right")
     return hand_pose(base_transform(x, y, agent[layout.base_yaw], agent[layout.height]), q, side)
 
 
-def arm_jacobian(base_tf: np.ndarray, arm_q: np.ndarray, side: str = "right", eps: float = 1e-5) -> np.ndarray:
-    """6x7 world-frame Jacobian of [tip-centre velocity, hand angular velocity] w.r.t. arm joint rates."""
-    q = np.asarray(arm_q, dtype=np.float64)
-    h0 = hand_pose(base_tf, q, side)
-    p0 = tip_center(h0)
-    jac = np.zeros((6, ARM_JOINTS))
+def joint_frames(base_tf: np.ndarray, arm_q: np.ndarray, side: str = "right") -> tuple[list[np.ndarray], np.ndarray]:
+    """World frames of the 7 arm joints (each rotates about its local z) and the hand frame."""
+    frames = []
+    m = base_tf @ _SHOULDER_TF[side]
     for i in range(ARM_JOINTS):
-        dq = q.copy()
-        dq[i] += eps
-        h = hand_pose(base_tf, dq, side)
-        jac[:3, i] = (tip_center(h) - p0) / eps
-        dr = h[:3, :3] @ h0[:3, :3].T
-        jac[3:, i] = np.array([dr[2, 1] - dr[1, 2], dr[0, 2] - dr[2, 0], dr[1, 0] - dr[0, 1]]) / (2 * eps)
-    return jac
+        if i > 0:
+            m = m @ _CHAIN_TF[i - 1]
+        frames.append(m)
+        m = m @ _rot_z(arm_q[i])
+    return frames, m @ _FLANGE_TF
+
+
+def tip_and_jacobian(base_tf: np.ndarray, arm_q: np.ndarray, side: str = "right") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Tip centre, hand rotation, and the 6x7 geometric world-frame Jacobian of [tip-centre velocity, hand
+    angular velocity] with respect to the arm's joint rates."""
+    frames, hand = joint_frames(base_tf, np.asarray(arm_q, dtype=np.float64), side)
+    tip = tip_center(hand)
+    jac = np.zeros((6, ARM_JOINTS))
+    for i, frame in enumerate(frames):
+        axis, origin = frame[:3, 2], frame[:3, 3]
+        jac[:3, i] = np.cross(axis, tip - origin)
+        jac[3:, i] = axis
+    return tip, hand[:3, :3], jac
+
+
+def arm_jacobian(base_tf: np.ndarray, arm_q: np.ndarray, side: str = "right") -> np.ndarray:
+    """6x7 world-frame Jacobian of [tip-centre velocity, hand angular velocity] w.r.t. arm joint rates."""
+    return tip_and_jacobian(base_tf, arm_q, side)[2]
 
 
 def rotation_error(current: np.ndarray, target: np.ndarray) -> np.ndarray:

@@ -3,8 +3,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from spec2021 import AgentLayout, agent_layout, task_masks, task_name
+
 from . import kinematics as kin
-from .layout import TASK_MASKS, AgentLayout, agent_layout, task_name
 
 
 class ObservationError(ValueError):
@@ -28,7 +29,7 @@ def check_observation(obs, env_name: str) -> None:
         if key not in pc:
             raise ObservationError(f"obs['pointcloud'] is missing {key!r}")
     n = len(pc["xyz"])
-    k = len(TASK_MASKS[task])
+    k = len(task_masks(task))
     if np.shape(pc["xyz"]) != (n, 3) or np.shape(pc["rgb"]) != (n, 3) or np.shape(pc["seg"]) != (n, k):
         raise ObservationError(f"pointcloud shapes xyz {np.shape(pc['xyz'])}, rgb {np.shape(pc['rgb'])}, "
                                f"seg {np.shape(pc['seg'])} do not match (N,3), (N,3), (N,{k})")
@@ -45,7 +46,7 @@ class Observation:
         self.layout: AgentLayout = agent_layout(self.task)
         self.agent = np.asarray(obs["agent"], dtype=np.float64)
         self._pc = obs["pointcloud"]
-        self.mask_names = TASK_MASKS[self.task]
+        self.mask_names = task_masks(self.task)
         self._hands: dict[str, np.ndarray] = {}
         self._cloud: tuple | None = None
 

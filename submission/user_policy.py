@@ -14,7 +14,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from .layout import action_layout, task_name
+from spec2021 import action_layout, task_name
 
 CONFIG_PATH = Path(__file__).with_name("config.json")
 log = logging.getLogger("submission")

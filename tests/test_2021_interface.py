@@ -1,12 +1,23 @@
 """A controller written only against the 2021 interface (tests/legacy/drawer_2021.py: raw indices, mask order,
 finger semantics) runs unchanged and opens a drawer. Level 3 has a drawer handle within reach of the lift."""
-import sys
+import importlib.util
 from pathlib import Path
+
+import pytest
 
 import maniskill2021
 
-sys.path.insert(0, str(Path(__file__).parent / "legacy"))
-from drawer_2021 import UserPolicy  # noqa: E402
+pytestmark = pytest.mark.slow  # episodes in the simulator or in subprocesses: `make test` only
+
+
+def _load_legacy_controller():
+    spec = importlib.util.spec_from_file_location("drawer_2021", Path(__file__).parent / "legacy" / "drawer_2021.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.UserPolicy
+
+
+UserPolicy = _load_legacy_controller()
 
 
 def test_2021_style_drawer_controller_succeeds_unchanged():

@@ -12,6 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.slow  # episodes in the simulator or in subprocesses: `make test` only
+
 ROOT = Path(__file__).resolve().parents[1]
 ENTRIES = ROOT / "tests" / "entries"
 ENTRIES_2021 = ["gym_random", "set_env_mode", "mani_skill_env", "own_env_4tuple"]
@@ -91,10 +93,9 @@ def test_2021_observation_space_is_made_of_gym_spaces(api2021):
 
 
 def test_mani_skill_env_alias_registers_the_ids_and_leaves_mani_skill_alone(api2021):
+    import gym
     import mani_skill.env  # noqa: F401
     import mani_skill.envs  # ManiSkill3's own subpackage is untouched
-
-    import gym
 
     assert set(mani_skill.env.ENV_IDS) <= set(gym.envs.registry)
     assert Path(mani_skill.__file__).parent.name == "mani_skill"

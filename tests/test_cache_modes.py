@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from maniskill2021.objects import TASK_CATEGORY, procedural
+from maniskill2021.objects import category_of, procedural
 from maniskill2021.robots import assets
 
 
@@ -30,7 +30,7 @@ def test_robot_asset_writes_are_world_readable(tmp_path, usual_umask):
 
 def test_object_cache_is_world_readable(tmp_path, usual_umask):
     task = "PushChair"
-    procedural.generate_model(TASK_CATEGORY[task], procedural.split_records(task, "test")[0], tmp_path)
+    procedural.generate_model(category_of(task), procedural.split_records(task, "test")[0], tmp_path)
     procedural.write_split_info(task, "test", tmp_path)
     modes = modes_below(tmp_path)
     assert modes and all(mode & 0o444 == 0o444 for mode in modes.values()), modes

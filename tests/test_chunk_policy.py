@@ -1,7 +1,6 @@
 """The chunk policies: observation frames, the plan space (Cartesian arm head, binary fingers), chunk labels and
 temporal ensembling, the frame-mixing network's invariance, resumable training, and the ensemble built on them."""
 import json
-import sys
 from pathlib import Path
 
 import h5py
@@ -9,15 +8,14 @@ import numpy as np
 import pytest
 import torch
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tools"))
+from spec2021 import agent_layout
+from submission import kinematics as kin
+from submission.learned import frames as fr
+from submission.learned.action_codec import PlanSpace, TemporalEnsemble, chunk_rows, switch_weights
+from submission.learned.chunked import ChunkConfig, ChunkILNet
+from submission.learned.sampler import mask_names
 
-from submission import kinematics as kin  # noqa: E402
-from submission.layout import agent_layout  # noqa: E402
-from submission.learned import frames as fr  # noqa: E402
-from submission.learned.action_codec import PlanSpace, TemporalEnsemble, chunk_rows, switch_weights  # noqa: E402
-from submission.learned.chunked import ChunkConfig, ChunkILNet  # noqa: E402
-from submission.learned.sampler import mask_names  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 torch.set_num_threads(1)
 DOOR = "OpenCabinetDoor-v0"
@@ -186,7 +184,7 @@ def tiny_recipe(tmp_path: Path) -> Path:
 
 
 def test_interrupted_training_resumes_to_the_same_weights(tmp_path):
-    import train_policy
+    from tools import train_policy
 
     data = synthetic_samples(tmp_path / "samples.h5")
     recipe = tiny_recipe(tmp_path)
@@ -201,10 +199,9 @@ def test_interrupted_training_resumes_to_the_same_weights(tmp_path):
 
 
 def test_dt_member_starts_from_its_il_and_the_ensemble_runs_both(tmp_path):
-    import train_policy
-
     from submission.learned.checkpoints import WeightsError, load_member, members_for
     from submission.learned.ensemble import EnsemblePolicy
+    from tools import train_policy
 
     data = synthetic_samples(tmp_path / "samples.h5")
     recipe = tiny_recipe(tmp_path)

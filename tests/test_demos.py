@@ -1,16 +1,17 @@
 """Demo pipeline end to end on one short HRM episode: rollout -> trajectory files + point samples; replay gives the same samples."""
 import argparse
 import json
-import sys
 from pathlib import Path
 
 import h5py
 import numpy as np
+import pytest
+
+from tools import generate_demos
+
+pytestmark = pytest.mark.slow  # episodes in the simulator or in subprocesses: `make test` only
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tools"))
-
-import generate_demos  # noqa: E402
 
 ENV = "OpenCabinetDoor-v0"  # no dynamic actors: the case ManiSkill 3.0.1's own set_state cannot restore
 
@@ -74,19 +75,14 @@ def test_dagger_round_keeps_learner_episodes_with_expert_labels(tmp_path):
         executed, labels = h5["traj_0/actions"][()], h5["traj_0/expert_actions"][()]
     driven_by_learner = np.abs(executed - labels).max(axis=1) > 1e-6
     assert 0.2 < driven_by_learner.mean() < 0.8  # about half the steps are the learner's
-    try:  # resuming a round with another mixing rate would mix two data distributions in one file
+    # resuming a round with another mixing rate would mix two data distributions in one file
+    with pytest.raises(SystemExit, match="--beta"):
         generate_demos.generate(args(tmp_path, convert=False, learner=ROOT / "weights", beta=0.3, level_base=6000))
-        raise AssertionError("a resume with another --beta must be refused")
-    except SystemExit as err:
-        assert "--beta" in str(err)
 
 
 def test_demo_levels_never_overlap_evaluation_levels():
     generate_demos.check_levels(5000, 50)
     generate_demos.check_levels(900, 100)
     for base, n in ((1000, 1), (2999, 5), (950, 51)):
-        try:
+        with pytest.raises(SystemExit, match="overlap the evaluation levels"):
             generate_demos.check_levels(base, n)
-            raise AssertionError(f"levels {base}+{n} overlap the evaluator's")
-        except SystemExit as err:
-            assert "overlap the evaluation levels" in str(err)

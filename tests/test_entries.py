@@ -11,6 +11,8 @@ import pytest
 from maniskill2021.evaluation import entries
 from maniskill2021.evaluation.policies import REPO_ROOT
 
+pytestmark = pytest.mark.slow  # episodes in the simulator or in subprocesses: `make test` only
+
 ROOT = Path(__file__).resolve().parents[1]
 OWN_SUBMISSION = ROOT / "tests" / "entries" / "own_submission"
 MARKER = "own_submission entry: zero actions"

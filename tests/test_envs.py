@@ -10,7 +10,9 @@ import sapien
 import maniskill2021
 from maniskill2021.tasks import TASK_CLASSES
 from maniskill2021.tasks import geometry as geo
-from submission.layout import TASK_MASKS, action_layout, agent_layout
+from spec2021 import action_layout, agent_layout, task_masks
+
+pytestmark = pytest.mark.slow  # episodes in the simulator or in subprocesses: `make test` only
 
 ENV_IDS = list(maniskill2021.ENV_IDS)
 N_POINTS = 3 * 400 * 160
@@ -37,7 +39,6 @@ def test_gym_make_builds_our_class():
 
 
 def test_observation_format(env):
-    env_id = env.spec.id if env.spec else None
     base = env.unwrapped
     obs, info = env.reset(seed=5)
     task = base.TASK
@@ -47,7 +48,7 @@ def test_observation_format(env):
     assert pc["xyz"].shape == (N_POINTS, 3) and pc["xyz"].dtype == np.float32
     assert pc["rgb"].shape == (N_POINTS, 3) and pc["rgb"].dtype == np.float32
     assert 0.0 <= pc["rgb"].min() and pc["rgb"].max() <= 1.0
-    assert pc["seg"].dtype == bool and pc["seg"].shape == (N_POINTS, len(TASK_MASKS[task]))
+    assert pc["seg"].dtype == bool and pc["seg"].shape == (N_POINTS, len(task_masks(task)))
     assert pc["seg"].any(axis=0).all(), "every mask must be non-empty at the start pose"
     assert env.action_space.shape == (action_layout(task).dim,)
     assert np.all(env.action_space.low == -1) and np.all(env.action_space.high == 1)
@@ -133,7 +134,7 @@ def test_success_needs_ten_consecutive_steps():
         _force_goal(base)
         zero = np.zeros(13, dtype=np.float32)
         streak = 0
-        for step in range(1, 40):
+        for _ in range(1, 40):
             _, _, terminated, truncated, info = env.step(zero)
             streak = streak + 1 if info["raw_flags"]["success"] else 0
             assert info["eval_info"]["success"] == (streak >= 10)
@@ -179,7 +180,7 @@ def test_episode_truncates_at_200_steps():
 
 
 def test_unknown_env_id_and_bad_options():
-    with pytest.raises(ValueError, match="unknown env id"):
+    with pytest.raises(ValueError, match="unknown task .OpenCabinetWindow-v0.; expected one of"):
         maniskill2021.make("OpenCabinetWindow-v0")
     with pytest.raises(gym.error.Error):
         gym.make("OpenCabinetWindow-v0")

@@ -4,10 +4,10 @@ import math
 import numpy as np
 import pytest
 
+from spec2021 import DUAL_ARM_AGENT
+from submission import kinematics as kin
 from submission.hrm import bucket as B
 from submission.hrm import bucket_perception as P
-from submission import kinematics as kin
-from submission.layout import DUAL_ARM_AGENT
 from submission.observation import Observation
 
 
@@ -97,21 +97,28 @@ def test_rim_height_peak():
     assert abs(P.rim_height(z) - 0.3) < 0.01
 
 
-def test_geometric_jacobian_matches_finite_differences():
+def test_geometric_jacobian_matches_finite_differences_of_the_forward_kinematics():
     q = np.array([0.3, 0.4, -0.7, -2.0, 0.4, 2.3, 1.5])
     tf = kin.base_transform(0.2, -0.1, 0.5, 0.15)
+    eps = 1e-6
     for side in ("right", "left"):
-        _, _, jac = P.tip_and_jacobian(tf, q, side)
-        assert np.allclose(jac, kin.arm_jacobian(tf, q, side), atol=1e-4)
+        tip, rot, jac = kin.tip_and_jacobian(tf, q, side)
+        hand = kin.hand_pose(tf, q, side)
+        assert np.allclose(tip, kin.tip_center(hand)) and np.allclose(rot, hand[:3, :3])
+        for i in range(7):
+            moved = kin.hand_pose(tf, q + eps * np.eye(7)[i], side)
+            assert np.allclose(jac[:3, i], (kin.tip_center(moved) - tip) / eps, atol=1e-5)
+            spin = moved[:3, :3] @ rot.T  # ~ I + eps [w]x
+            assert np.allclose(jac[3:, i], [spin[2, 1], spin[0, 2], spin[1, 0]] / np.float64(eps), atol=1e-5)
 
 
 @pytest.mark.parametrize("side", ["right", "left"])
 def test_press_ik_reaches_pose(side):
     s = B.SIDE_SIGN[side]
-    target = np.array([B.DIST, s * 0.2, 0.18])
-    q, pe, re = P.solve_press_ik(side, B.GRASP_HEIGHT, target, B.INIT_Q)
+    target = np.array([B.TUNING.dist, s * 0.2, 0.18])
+    q, pe, re = P.solve_press_ik(side, B.TUNING.grasp_height, target, np.asarray(B.TUNING.init_q))
     assert pe < 0.005 and re < 0.05
-    hand = kin.hand_pose(kin.base_transform(0, 0, 0, B.GRASP_HEIGHT), q, side)
+    hand = kin.hand_pose(kin.base_transform(0, 0, 0, B.TUNING.grasp_height), q, side)
     assert np.dot(hand[:3, 2], [0, -s, 0]) > 0.98  # approach axis points at the bucket axis
 
 
@@ -121,7 +128,7 @@ def make_obs(base_xy=(1.5, 0.4), yaw=math.pi, height=0.5, arm_q=None, n_points=6
     agent[DUAL_ARM_AGENT.base_yaw] = yaw
     agent[DUAL_ARM_AGENT.height] = height
     for side in ("right", "left"):
-        agent[DUAL_ARM_AGENT.arm_qpos(side)] = B.INIT_Q if arm_q is None else arm_q[side]
+        agent[DUAL_ARM_AGENT.arm_qpos(side)] = np.asarray(B.TUNING.init_q) if arm_q is None else arm_q[side]
         hand = kin.agent_hand_pose(agent.astype(np.float64), DUAL_ARM_AGENT, side)
         tip = kin.tip_center(hand)
         agent[DUAL_ARM_AGENT.tips(side)] = np.concatenate([tip, tip])
@@ -164,8 +171,8 @@ def _ctx(obs, mem):
 
 def test_lift_detects_empty_grip():
     bucket = P.BucketEstimate(np.array([0.0, 0.0]), 0.25, 0.15, 0.2, 0.175, 100, None)
-    mem = {"bucket": bucket, "grip_gap": 2 * (0.15 - B.SQUEEZE_DEPTH) + 0.005, "grip_height": 0.15,
-           "q": {"grip": {"right": B.INIT_Q, "left": B.INIT_Q}}}
+    mem = {"bucket": bucket, "grip_gap": 2 * (0.15 - B.TUNING.squeeze_depth) + 0.005, "grip_height": 0.15,
+           "q": {"grip": {"right": np.asarray(B.TUNING.init_q), "left": np.asarray(B.TUNING.init_q)}}}
     task = B.LiftHold()
     assert task(_ctx(make_obs(height=0.15), mem)) is None
     assert "closed on nothing" in task.failure and "failed" in mem
@@ -174,27 +181,22 @@ def test_lift_detects_empty_grip():
 def test_lift_raises_when_holding():
     bucket = P.BucketEstimate(np.array([0.0, 0.0]), 0.25, 0.15, 0.2, 0.175, 100, None)
     mem = {"bucket": bucket, "grip_gap": 0.3, "grip_height": 0.15,
-           "q": {"grip": {"right": B.INIT_Q, "left": B.INIT_Q}}}
+           "q": {"grip": {"right": np.asarray(B.TUNING.init_q), "left": np.asarray(B.TUNING.init_q)}}}
     a = B.LiftHold()(_ctx(make_obs(height=0.15), mem))
     assert a is not None and a[3] > 0
 
 
 def test_carry_drives_bucket_toward_platform():
-    mem = {"platform_xy": np.zeros(2), "held_offset": np.array([B.DIST, 0.0]), "grip_height": 0.15,
-           "q": {"grip": {"right": B.INIT_Q, "left": B.INIT_Q}}}
+    mem = {"platform_xy": np.zeros(2), "held_offset": np.array([B.TUNING.dist, 0.0]), "grip_height": 0.15,
+           "q": {"grip": {"right": np.asarray(B.TUNING.init_q), "left": np.asarray(B.TUNING.init_q)}}}
     # base at (1.6, 0) facing the platform (-x): bucket at 1.0 -> must move forward (ego +x)
-    obs = make_obs(base_xy=(1.6, 0.0), yaw=math.pi, height=0.15 + B.LIFT_BY)
+    obs = make_obs(base_xy=(1.6, 0.0), yaw=math.pi, height=0.15 + B.TUNING.lift_by)
     a = B.Carry()(_ctx(obs, mem))
     assert a[0] > 0.3 and abs(a[1]) < 0.05 and abs(a[2]) < 0.05
     # not lifted yet and close to the platform: hold position
     obs = make_obs(base_xy=(0.9, 0.0), yaw=math.pi, height=0.16)
     a = B.Carry()(_ctx(obs, mem))
     assert abs(a[0]) < 1e-6 and a[3] > 0
-
-
-def test_wrap():
-    assert abs(B.wrap(3 * math.pi) - math.pi) < 1e-9 or abs(B.wrap(3 * math.pi) + math.pi) < 1e-9
-    assert abs(B.wrap(0.5) - 0.5) < 1e-12
 
 
 def test_idle_records_why_a_lying_bucket_failed():

@@ -4,10 +4,10 @@ import math
 import numpy as np
 import pytest
 
+from spec2021 import SINGLE_ARM_ACTION, SINGLE_ARM_AGENT
 from submission.hrm import cabinet as cab
 from submission.hrm import cabinet_perception as cp
 from submission.hrm.core import Plan
-from submission.layout import SINGLE_ARM_ACTION, SINGLE_ARM_AGENT
 
 
 def panel(x=-0.3, y=(-0.4, 0.4), z=(0.3, 0.8), n=40, rng=None, noise=0.0):
@@ -171,7 +171,7 @@ def make_obs(base=(-1.6, 0.8), yaw=0.0, height=0.0, q=(0, 0, 0, -1.5, 0, 3, 0.78
 def test_perceive_freezes_grasp_geometry():
     mem = {}
     assert cab.perceive(make_obs(), mem)
-    assert np.allclose(mem["n"], [-1, 0, 0], atol=1e-3)
+    assert np.allclose(mem["normal"], [-1, 0, 0], atol=1e-3)
     assert not mem["handle"].vertical
     assert mem["grasp"][0] == pytest.approx(-0.34 + cab.grasp_depth(mem["handle"]), abs=0.003)
     assert 0.0 < cab.grasp_depth(mem["handle"]) < 0.006  # a 2 cm bar: pads centred on it
@@ -179,8 +179,8 @@ def test_perceive_freezes_grasp_geometry():
     assert abs(mem["rot"][2, 1]) == pytest.approx(1.0, abs=1e-3)  # fingers open vertically
     assert mem["yaw_t"] == pytest.approx(0.0, abs=1e-3)
     # base target puts the handle at the comfortable reach
-    assert np.allclose(mem["base_xy"], mem["grasp"][:2] - cab.REACH[:2], atol=1e-6)
-    assert mem["lift"] == pytest.approx(mem["grasp"][2] - cab.SHOULDER_Z, abs=1e-6)
+    assert np.allclose(mem["base_xy"], mem["grasp"][:2] - np.asarray(cab.GRASP.reach[:2]), atol=1e-6)
+    assert mem["lift"] == pytest.approx(mem["grasp"][2] - cab.GRASP.shoulder_z, abs=1e-6)
 
 
 def test_perceive_vertical_handle_opens_fingers_laterally():
@@ -200,36 +200,44 @@ def test_drawer_plan_approaches_then_creeps_when_handle_hidden():
     a = plan.act(make_obs())
     assert a.shape == (13,) and np.all(np.abs(a) <= 1)
     assert a[SINGLE_ARM_ACTION.base_forward] > 0.5  # far from the handle: drive forward
-    assert plan.subtasks[0].phase == "approach"
+    assert plan.current == "Approach"
     hidden = make_obs()
     hidden.seg[:, 0] = False
     plan2 = cab.make_drawer_plan()
     a2 = plan2.act(hidden)
-    assert plan2.subtasks[0].phase == "perceive" and a2[SINGLE_ARM_ACTION.base_forward] > 0
+    assert plan2.current == "Perceive" and a2[SINGLE_ARM_ACTION.base_forward] > 0
 
 
 def test_close_on_nothing_triggers_a_retry_at_another_depth():
-    task = cab.DrawerOpen()
-    plan = Plan([task], SINGLE_ARM_ACTION)
+    plan = cab.make_drawer_plan()
     plan.act(make_obs())
-    task.goto("close")
-    task.hold_target = np.zeros(3)
-    for _ in range(7):
+    plan.request_goto("Close")
+    plan._apply_goto()
+    plan.memory["hold_target"] = np.zeros(3)
+    for _ in range(cab.GRASP.close_steps):
         a = plan.act(make_obs(fingers=(0.0005, 0.0005)))
-    assert task.phase == "backoff" and task.retries == 1 and task.extra_depth == cab.RETRY_DEPTHS[1] != 0
+    assert plan.current == "Backoff" and plan.memory["retries"] == 1
+    assert plan.memory["extra_depth"] == cab.GRASP.retry_depths[1] != 0
     assert np.all(a[SINGLE_ARM_ACTION.fingers("right")] > 0)  # fingers open again
+    assert any("retry 1: closed on nothing" in line for line in plan.log)  # the log lasts the episode
+    a = plan.act(make_obs())  # the back-off pulls the hand out along its approach axis, fingers open
+    assert plan.current == "Backoff" and np.any(a[SINGLE_ARM_ACTION.arm("right")] != 0)
 
 
 def test_retries_are_bounded_and_recorded():
-    task = cab.DrawerOpen()
-    plan = Plan([task], SINGLE_ARM_ACTION)
+    plan = cab.make_drawer_plan()
     plan.act(make_obs())
     from submission.hrm.core import Context
 
-    ctx = Context(make_obs(), SINGLE_ARM_ACTION, plan.memory, 0)
-    for _ in range(task.MAX_RETRIES + 1):
-        task.retry(ctx, "test")
-    assert task.failure and "gave up" in task.failure and task.phase == "hold"
+    close = next(t for t in plan.subtasks if t.name == "Close")
+    for _ in range(cab.GRASP.max_retries + 1):
+        ctx = Context(make_obs(), SINGLE_ARM_ACTION, plan.memory, 0, plan.log, plan)
+        cab.retry_grasp(ctx, close, "test")
+        plan._apply_goto()
+    assert close.failure and "gave up after 3 retries (test)" in close.failure
+    assert plan.current == "HoldStill"
+    a = plan.act(make_obs())
+    assert np.all(a[SINGLE_ARM_ACTION.arm("right")] == 0)  # holds still
 
 
 def test_door_plan_estimates_hinge_and_swing_sign():
@@ -244,8 +252,11 @@ def test_door_plan_estimates_hinge_and_swing_sign():
 
 
 def test_factories_return_fresh_plans():
-    assert cab.make_drawer_plan() is not cab.make_drawer_plan()
-    assert isinstance(cab.make_door_plan(), Plan)
+    used = cab.make_door_plan()
+    used.act(make_obs(handle_axis="z", handle_center=(-0.33, 0.3, 0.6)))
+    fresh = cab.make_door_plan()
+    assert isinstance(fresh, Plan) and used.memory and not fresh.memory  # no state shared between episodes
+    assert fresh.step_count == 0 and fresh.current == used.subtasks[0].name
 
 
 def test_grasp_depth_centres_pads_on_thin_bars_and_pinches_knob_rims():

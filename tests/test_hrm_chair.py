@@ -4,11 +4,11 @@ import math
 import numpy as np
 import pytest
 
+from spec2021 import DUAL_ARM_ACTION, DUAL_ARM_AGENT
 from submission import kinematics as kin
 from submission.hrm import chair
 from submission.hrm import chair_perception as cp
 from submission.hrm.core import Context, Plan
-from submission.layout import DUAL_ARM_ACTION, DUAL_ARM_AGENT
 from submission.observation import Observation
 
 RNG = np.random.default_rng(0)

@@ -2,10 +2,11 @@
 import numpy as np
 import pytest
 
+from spec2021 import SINGLE_ARM_ACTION, SINGLE_ARM_AGENT, task_masks
 from submission import kinematics as kin
-from submission.hrm.core import (ArmStabilizer, Call, Context, MoveSteps, MoveTo, Plan, SubTask,
-                                 cartesian_arm_action)
-from submission.layout import SINGLE_ARM_ACTION, SINGLE_ARM_AGENT, TASK_MASKS
+from submission.hrm import motion
+from submission.hrm.core import Call, Context, Plan, SubTask
+from submission.hrm.motion import cartesian_arm_action
 from submission.observation import Observation
 
 INITIAL_ARM = np.array([0.0, 0.0, 0.0, -1.5, 0.0, 3.0, 0.78])
@@ -22,7 +23,7 @@ def fake_obs(arm=INITIAL_ARM, base=(0.0, 0.0), yaw=0.0, height=0.0, n=50):
     agent[0:3], agent[3:6] = c - 0.02 * hand[:3, 1], c + 0.02 * hand[:3, 1]
     rng = np.random.RandomState(0)
     pc = {"xyz": rng.rand(n, 3).astype(np.float32), "rgb": rng.rand(n, 3).astype(np.float32),
-          "seg": np.zeros((n, len(TASK_MASKS["OpenCabinetDrawer"])), bool)}
+          "seg": np.zeros((n, len(task_masks("OpenCabinetDrawer"))), bool)}
     return {"agent": agent, "pointcloud": pc}
 
 
@@ -30,51 +31,15 @@ def ctx_for(obs_dict, memory=None):
     return Context(Observation(obs_dict, "OpenCabinetDrawer-v0"), SINGLE_ARM_ACTION, memory if memory is not None else {}, 0)
 
 
-def test_move_steps_runs_exactly_n_steps():
-    t = MoveSteps(3, SINGLE_ARM_ACTION.zeros())
-    ctx = ctx_for(fake_obs())
-    assert [t(ctx) is not None for _ in range(5)] == [True, True, True, False, False]
-    assert t.done and t.steps == 3
+class Constant(SubTask):
+    """A fixed action for n steps."""
 
+    def __init__(self, n: int, fingers: float, name: str):
+        super().__init__(name)
+        self.n, self.fingers = n, fingers
 
-def test_move_to_stops_at_threshold_and_halves_speed_near_goal():
-    state = {"x": 1.0}
-    t = MoveTo(lambda ctx: np.array([state["x"]]), dims=[0], thresholds=0.1, signs=-1.0)
-    ctx = ctx_for(fake_obs())
-    a = t(ctx)
-    assert a[0] == -1.0  # far away: full speed, negative command reduces a positive error
-    state["x"] = 0.3
-    assert t(ctx)[0] == -0.5  # within 4x threshold: half speed
-    state["x"] = 0.05
-    assert t(ctx) is None and t.done
-
-
-def test_move_to_stops_on_overshoot_and_on_stall():
-    errs = iter([1.0, -0.5])
-    t = MoveTo(lambda ctx: np.array([next(errs)]), dims=[1], thresholds=0.1)
-    ctx = ctx_for(fake_obs())
-    assert t(ctx) is not None and t(ctx) is None  # sign flip = overshoot
-    stall = MoveTo(lambda ctx: np.array([1.0]), dims=[1], thresholds=0.1, stall_steps=3)
-    actions = [stall(ctx) for _ in range(10)]
-    assert stall.done and sum(a is not None for a in actions) <= 5
-
-
-def test_move_to_visits_one_axis_at_a_time():
-    err = np.array([0.5, 0.5])
-    t = MoveTo(lambda ctx: err, dims=[0, 1], thresholds=0.01)
-    a = t(ctx_for(fake_obs()))
-    assert a[0] != 0 and a[1] == 0
-
-
-def test_arm_stabilizer_pushes_back_toward_reference_with_dead_band():
-    stab = ArmStabilizer(gain=0.15, deadband=0.01)
-    stab.capture(Observation(fake_obs(), "OpenCabinetDrawer-v0"))
-    moved = INITIAL_ARM.copy()
-    moved[1] += 0.2
-    moved[2] += 0.005  # inside the dead band
-    c = stab.correction(Observation(fake_obs(arm=moved), "OpenCabinetDrawer-v0"), SINGLE_ARM_ACTION)
-    arm = c[SINGLE_ARM_ACTION.arm()]
-    assert arm[1] == pytest.approx(-0.15) and arm[2] == 0.0 and np.count_nonzero(arm) == 1
+    def act(self, ctx):
+        return None if self.steps >= self.n else ctx.zeros(self.fingers)
 
 
 def test_plan_runs_first_unfinished_subtask_and_records_failure():
@@ -84,17 +49,38 @@ def test_plan_runs_first_unfinished_subtask_and_records_failure():
             return None
 
     seen = []
-    plan = Plan([Call(lambda ctx: seen.append(ctx.step), name="perceive"), MoveSteps(2, SINGLE_ARM_ACTION.zeros(0.5)), Fails()],
+    plan = Plan([Call(lambda ctx: seen.append(ctx.step), name="perceive"), Constant(2, 0.5, "Wait"), Fails()],
                 SINGLE_ARM_ACTION)
     obs = Observation(fake_obs(), "OpenCabinetDrawer-v0")
     a1 = plan.act(obs)
-    assert seen == [0] and a1[11] == 0.5 and plan.current == "MoveSteps"
+    assert seen == [0] and a1[SINGLE_ARM_ACTION.fingers()][0] == 0.5 and plan.current == "Wait"
     plan.act(obs)
     idle = plan.act(obs)
     assert plan.failure == "Fails: handle lost" and plan.current == "finished"
     assert idle.shape == (13,) and np.all(idle[:11] == 0)
     plan.reset()
     assert plan.failure is None and plan.current == "perceive"
+
+
+def test_goto_is_a_transition_from_the_next_step_and_finish_after_keeps_the_step():
+    class Retry(SubTask):
+        def act(self, ctx):
+            if ctx.memory.setdefault("tries", 0) < 1:
+                ctx.memory["tries"] += 1
+                ctx.goto("First", "try again")
+                return ctx.zeros(-1.0)
+            return self.finish_after(ctx.zeros(0.25))
+
+    plan = Plan([Constant(1, 0.5, "First"), Retry(), Constant(5, 0.75, "Last")], SINGLE_ARM_ACTION)
+    obs = Observation(fake_obs(), "OpenCabinetDrawer-v0")
+    fingers = [float(plan.act(obs)[SINGLE_ARM_ACTION.fingers()][0]) for _ in range(5)]
+    # First, Retry (jumps back), First again, Retry (finishes with its own step), then Last
+    assert fingers == [0.5, -1.0, 0.5, 0.25, 0.75]
+    assert plan.current == "Last" and plan.log == ["step 1: -> First (try again)"]
+    with pytest.raises(ValueError, match="no sub-task"):
+        plan.request_goto("Nowhere")
+    with pytest.raises(ValueError, match="unique"):
+        Plan([Constant(1, 0.5, "Same"), Constant(1, 0.5, "Same")], SINGLE_ARM_ACTION)
 
 
 def test_cartesian_action_converges_on_the_kinematic_model():
@@ -133,3 +119,16 @@ def test_observation_drops_nan_points_with_their_colours_and_masks():
     o = Observation(obs, "OpenCabinetDrawer-v0")
     assert len(o.xyz) == len(o.rgb) == len(o.seg) == 9 and np.isfinite(o.xyz).all()
     assert o.points("robot").shape == (9, 3)
+
+
+def test_motion_angles_and_base_commands_in_the_ego_frame():
+    assert motion.wrap_angle(3 * np.pi) == pytest.approx(-np.pi) and motion.wrap_angle(0.5) == pytest.approx(0.5)
+    assert np.allclose(motion.world_to_ego(np.array([0.0, 1.0]), np.pi / 2), (1.0, 0.0))  # facing +y: world +y is ahead
+    obs = Observation(fake_obs(base=(1.0, 2.0), yaw=np.pi / 2, height=0.2), "OpenCabinetDrawer-v0")
+    a = SINGLE_ARM_ACTION.zeros()
+    xy_error, yaw_error = motion.base_servo(obs, SINGLE_ARM_ACTION, a, (1.0, 2.1), np.pi / 2 + 0.1, gain=2.0, yaw_gain=3.0)
+    assert xy_error == pytest.approx(0.1) and yaw_error == pytest.approx(0.1)
+    assert a[SINGLE_ARM_ACTION.base_forward] == pytest.approx(0.2 / 0.5) and abs(a[SINGLE_ARM_ACTION.base_left]) < 1e-6
+    assert a[SINGLE_ARM_ACTION.base_yaw] == pytest.approx(0.3 / 3.14)
+    lift_error = motion.lift_servo(obs, SINGLE_ARM_ACTION, a, 2.0, gain=4.0, max_speed=0.25, lift_range=(0.0, 1.5))
+    assert lift_error == pytest.approx(1.3) and a[SINGLE_ARM_ACTION.height] == pytest.approx(0.25 / 0.5)

@@ -2,8 +2,15 @@
 import numpy as np
 import pytest
 
-from submission.layout import (DUAL_ARM_ACTION, DUAL_ARM_AGENT, SINGLE_ARM_ACTION, SINGLE_ARM_AGENT, action_layout,
-                               agent_layout, task_name)
+from spec2021 import (
+    DUAL_ARM_ACTION,
+    DUAL_ARM_AGENT,
+    SINGLE_ARM_ACTION,
+    SINGLE_ARM_AGENT,
+    action_layout,
+    agent_layout,
+    task_name,
+)
 
 
 def test_single_arm_indices_match_2021_docs():

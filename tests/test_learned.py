@@ -1,7 +1,6 @@
 """Learned-policy parts: sampler quotas and determinism, network shapes, loss, checkpoints and manifest
 errors, and a tiny end-to-end training run (synthetic demos) whose loss goes down."""
 import json
-import sys
 from pathlib import Path
 
 import h5py
@@ -9,13 +8,12 @@ import numpy as np
 import pytest
 import torch
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tools"))
+from submission.learned import sampler
+from submission.learned.checkpoints import WeightsError, load_member, members_for, save_member
+from submission.learned.ensemble import EnsemblePolicy
+from submission.learned.networks import DTConfig, DTNet, ILConfig, ILNet, action_loss
 
-from submission.learned import sampler  # noqa: E402
-from submission.learned.checkpoints import WeightsError, load_member, members_for, save_member  # noqa: E402
-from submission.learned.ensemble import EnsemblePolicy  # noqa: E402
-from submission.learned.networks import DTConfig, DTNet, ILConfig, ILNet, action_loss  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 torch.set_num_threads(1)
 
@@ -95,7 +93,7 @@ def test_dt_on_cached_features_matches_the_full_window():
 
 
 def test_velocity_free_state_ignores_velocities_and_empty_parts_stay_finite():
-    from submission.layout import AgentLayout
+    from spec2021 import AgentLayout
 
     torch.manual_seed(0)
     net = ILNet(ILConfig(**dict(il_config().to_dict(), state_velocities=False))).eval()
@@ -170,8 +168,7 @@ def write_synthetic_demos(path: Path, episodes=6, steps=12, seed=0):
 
 
 def test_tiny_training_run_lowers_the_loss_and_feeds_the_ensemble(tmp_path):
-    import train_dt
-    import train_il
+    from tools import train_dt, train_il
 
     data = tmp_path / "samples.h5"
     write_synthetic_demos(data)
@@ -204,7 +201,7 @@ def test_tiny_training_run_lowers_the_loss_and_feeds_the_ensemble(tmp_path):
 
 
 def test_samples_from_several_files_keep_episodes_apart(tmp_path):
-    import _training
+    from submission.learned import training as _training
 
     a, b = tmp_path / "a.h5", tmp_path / "b.h5"
     write_synthetic_demos(a)
@@ -220,7 +217,7 @@ def test_samples_from_several_files_keep_episodes_apart(tmp_path):
 
 
 def test_finger_lookahead_shifts_only_finger_labels_within_each_episode():
-    import _training
+    from submission.learned import training as _training
 
     action = np.zeros((6, 3), np.float32)
     action[:, 2] = [1, 1, -1, 1, 1, -1]  # finger dim; two episodes of 3 steps, stored out of order below
@@ -234,7 +231,7 @@ def test_finger_lookahead_shifts_only_finger_labels_within_each_episode():
 
 
 def test_robot_frame_network_is_invariant_to_moving_the_whole_scene():
-    from submission.layout import AgentLayout
+    from spec2021 import AgentLayout
 
     torch.manual_seed(0)
     layout = AgentLayout(1)
@@ -271,25 +268,22 @@ def test_residual_dt_starts_as_its_il_net():
         assert torch.allclose(dt(*seq)[0], torch.cat([il(*f) for f in frames]), atol=1e-6)
 
 
-def test_shipped_weights_load_and_act_for_every_task():
+def test_shipped_weights_act_as_recorded_for_every_task():
     """The committed weights/manifest.json: every task has IL and DT members, files match their sha256, each
-    file is <= 20 MB and all <= 100 MB, and the ensemble returns a valid action on a synthetic observation."""
-    from submission.layout import TASK_ARMS, TASK_MASKS, agent_layout
+    file is <= 20 MB and all <= 100 MB, and each kind of member and the ensemble take, on the fixed probe
+    observations, the actions recorded when the weights were shipped (weights/probe_actions.json)."""
+    from spec2021 import TASKS
     from submission.learned.checkpoints import WEIGHTS_DIR, read_manifest
-    from submission.learned.ensemble import EnsemblePolicy
+    from submission.learned.probe import POLICIES, PROBE_FILE, probe_actions
 
     members = read_manifest(WEIGHTS_DIR)["members"]
     sizes = [(WEIGHTS_DIR / m["file"]).stat().st_size for m in members]
     assert max(sizes) <= 20e6 and sum(sizes) <= 100e6
-    rng = np.random.RandomState(0)
-    for task in TASK_ARMS:
-        assert {m["kind"] for m in members if m["task"] == task} == {"il", "dt"}, task
-        policy = EnsemblePolicy(task + "-v0")
-        n = 5000
-        obs = {"agent": rng.randn(agent_layout(task).dim).astype(np.float32),
-               "pointcloud": {"xyz": rng.uniform(-1, 1, (n, 3)).astype(np.float32) + [0, 0, 1],
-                              "rgb": rng.rand(n, 3).astype(np.float32),
-                              "seg": rng.rand(n, len(TASK_MASKS[task])) > 0.8}}
-        for _ in range(3):  # fills the DT history
-            a = policy.act(obs)
-        assert a.shape == (policy.layout.dim,) and a.dtype == np.float32 and np.all(np.abs(a) <= 1)
+    recorded = json.loads((WEIGHTS_DIR / PROBE_FILE).read_text())
+    for task in TASKS:
+        assert {m["kind"] for m in members if m["task"] == task and m.get("enabled", True)} == {"il", "dt"}, task
+        for name, kinds in POLICIES.items():
+            actions = np.array(probe_actions(task, kinds))
+            assert np.all(np.abs(actions) <= 1)
+            np.testing.assert_allclose(actions, recorded[task][name], atol=1e-5,
+                                       err_msg=f"{task} {name}: shipped weights act differently than recorded")

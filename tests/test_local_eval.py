@@ -2,16 +2,15 @@
 (Entries that crash their worker, hang or eat memory: test_supervisor.py.)"""
 import csv
 import json
-import sys
 from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tools"))
+from tools import evaluate_policy, local_eval
 
-import evaluate_policy  # noqa: E402
-import local_eval  # noqa: E402
+pytestmark = pytest.mark.slow  # episodes in the simulator or in subprocesses: `make test` only
+
+ROOT = Path(__file__).resolve().parents[1]
 
 CRASHING_SOLUTION = '''
 import numpy as np

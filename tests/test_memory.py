@@ -1,7 +1,10 @@
 """Switching objects rebuilds the scene; 100 such resets must not grow memory without bound."""
-import numpy as np
+
+import pytest
 
 import maniskill2021
+
+pytestmark = pytest.mark.slow  # episodes in the simulator or in subprocesses: `make test` only
 
 
 def rss_mb() -> float:

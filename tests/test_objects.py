@@ -18,9 +18,17 @@ os.environ.setdefault("XDG_RUNTIME_DIR", tempfile.mkdtemp(prefix="xdg-"))
 import sapien  # noqa: E402
 
 from maniskill2021.objects import (  # noqa: E402
-    SPLITS, TASK_CATEGORY, ObjectModel, default_cache_dir, ensure_split, get_model, held_out_variations,
-    split_model_ids)
-from maniskill2021.objects import procedural  # noqa: E402
+    SPLITS,
+    ObjectModel,
+    category_of,
+    default_cache_dir,
+    ensure_split,
+    get_model,
+    held_out_variations,
+    procedural,  # noqa: E402
+    split_model_ids,
+)
+from spec2021 import TASKS  # noqa: E402
 
 MIN_SIZES = {"train": 25, "test": 10}
 DOOR_MIN_UPPER = 1.3
@@ -84,7 +92,7 @@ def cache(tmp_path_factory) -> Path:
 # ------------------------------------------------------------------------------------------ splits
 
 
-@pytest.mark.parametrize("task", sorted(TASK_CATEGORY))
+@pytest.mark.parametrize("task", sorted(TASKS))
 def test_split_sizes_disjoint_and_held_out(task):
     train, test = (procedural.split_records(task, s) for s in SPLITS)
     assert len(train) >= MIN_SIZES["train"] and len(test) >= MIN_SIZES["test"]
@@ -122,10 +130,10 @@ def test_door_handle_heights_range_widely():
 # ------------------------------------------------------------------------------------------ determinism & cache
 
 
-@pytest.mark.parametrize("task", sorted(TASK_CATEGORY))
+@pytest.mark.parametrize("task", sorted(TASKS))
 def test_generation_is_byte_identical(task, tmp_path):
     record = procedural.split_records(task, "test")[0]
-    category = TASK_CATEGORY[task]
+    category = category_of(task)
     dirs = [procedural.generate_model(category, record, tmp_path / name) for name in ("a", "b")]
     files = [sorted(p.relative_to(d) for p in d.rglob("*") if p.is_file()) for d in dirs]
     assert files[0] == files[1] and len(files[0]) > 2
@@ -192,7 +200,7 @@ def test_ensure_split(tmp_path):
 # ------------------------------------------------------------------------------------------ model conventions
 
 
-@pytest.mark.parametrize("task", sorted(TASK_CATEGORY))
+@pytest.mark.parametrize("task", sorted(TASKS))
 def test_urdf_layout_and_convex_collisions(task, cache):
     model = get_model(task, "train", split_model_ids(task, "train")[0], cache_dir=cache)
     robot = ElementTree.fromstring(model.urdf_path.read_text())
@@ -292,7 +300,7 @@ def test_bucket_conventions(cache):
 
 
 @pytest.mark.parametrize("call, fragment", [
-    (lambda: split_model_ids("OpenFridge", "train"), "valid tasks"),
+    (lambda: split_model_ids("OpenFridge", "train"), "expected one of"),
     (lambda: split_model_ids("PushChair", "val"), "valid splits"),
     (lambda: split_model_ids("PushChair", "train", source="shapenet"), "valid sources"),
     (lambda: get_model("PushChair", "train", "chair-train-999"), "valid ids"),

@@ -1,14 +1,14 @@
 """Scale-out: the same levels on a local 2-worker Ray cluster give the same episodes as the local backend."""
 import json
-import sys
 from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tools"))
+from tools import local_eval
 
-import local_eval  # noqa: E402
+pytestmark = pytest.mark.slow  # episodes in the simulator or in subprocesses: `make test` only
+
+ROOT = Path(__file__).resolve().parents[1]
 
 pytest.importorskip("ray")
 

@@ -6,19 +6,16 @@ Worker replacement costs a fresh process (imports and an env build, ~12 s here),
 that lose their worker last where it can, and keeps episodes to 3 steps.
 """
 import json
-import sys
 import time
 from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tools"))
+from maniskill2021.evaluation.report import problems, problems_text, summarize
+from maniskill2021.evaluation.supervisor import Limits, death_message, pick_job, where
+from tools import evaluate_policy, local_eval
 
-import evaluate_policy  # noqa: E402
-import local_eval  # noqa: E402
-from maniskill2021.evaluation.report import problems, problems_text, summarize  # noqa: E402
-from maniskill2021.evaluation.supervisor import Limits, death_message, pick_job, where  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 # One entry, told by PLAN what to do in the n-th episode started anywhere (a locked counter file shared by all
 # workers), and by INIT what to do in the n-th __init__.
@@ -101,6 +98,7 @@ def assert_scored(ep: dict) -> None:
     assert ep["error"] is None and ep["steps"] == 3, ep
 
 
+@pytest.mark.slow
 def test_one_worker_records_a_self_kill_and_a_hang_and_goes_on(tmp_path):
     sol = entry(tmp_path, plan=["ok", "self_kill", "hang"])
     rc, seconds, eps = run(sol, tmp_path / "run", "--episodes", "3", "--workers", "1", "--decision-limit", "1.5")
@@ -119,6 +117,7 @@ def test_one_worker_records_a_self_kill_and_a_hang_and_goes_on(tmp_path):
     assert rc == 0 and seconds < 5 and resumed == eps
 
 
+@pytest.mark.slow
 def test_two_workers_record_bad_actions_and_a_memory_hog(tmp_path):
     sol = entry(tmp_path, plan=["raise", "nan", "shape", "ok", "memory"])
     rc, seconds, eps = run(sol, tmp_path / "run", "--episodes", "5", "--workers", "2", "--memory-limit-gb", "3")
@@ -135,6 +134,7 @@ def test_two_workers_record_bad_actions_and_a_memory_hog(tmp_path):
     assert "3 errored, 1 crashed, 0 timed out of 5 episodes" in problems_text(json.loads((tmp_path / "run" / "results.json").read_text()))
 
 
+@pytest.mark.slow
 def test_import_error_is_recorded_per_episode_without_an_env_build(tmp_path):
     sol = entry(tmp_path, source="import no_such_module_anywhere\n")
     rc, seconds, eps = run(sol, tmp_path / "run", "--episodes", "2")
@@ -143,6 +143,7 @@ def test_import_error_is_recorded_per_episode_without_an_env_build(tmp_path):
     assert all(e["error_stage"] == "setup" and e["error_kind"] == "error" for e in eps)
 
 
+@pytest.mark.slow
 def test_slow_init_is_not_a_decision_and_a_slow_episode_is_a_timeout(tmp_path):
     # __init__ (5 s) is set-up, neither a decision nor part of the episode; 1 s acts stay under the 3 s decision
     # limit, but 10 of them outlive the 4 s episode limit
@@ -155,6 +156,7 @@ def test_slow_init_is_not_a_decision_and_a_slow_episode_is_a_timeout(tmp_path):
     assert ep["error_stage"] in ("act", "step") and 1 <= ep["steps"] <= 4 and ep["model_id"]
 
 
+@pytest.mark.slow
 def test_hung_init_is_a_setup_timeout(tmp_path):
     sol = entry(tmp_path, init=["hang"])
     rc, seconds, eps = run(sol, tmp_path / "run", "--episodes", "1", "--setup-limit", "8")  # worker start fits in 8 s
@@ -165,6 +167,7 @@ def test_hung_init_is_a_setup_timeout(tmp_path):
     assert "__init__" in ep["traceback"]
 
 
+@pytest.mark.slow
 def test_ray_actor_killed_by_its_entry_is_restarted_and_its_episode_recorded(tmp_path):
     pytest.importorskip("ray")
     # the first __init__ kills its parent (the actor): no env was built yet, so the restart is cheap
@@ -175,6 +178,7 @@ def test_ray_actor_killed_by_its_entry_is_restarted_and_its_episode_recorded(tmp
     assert_scored(eps[1])
 
 
+@pytest.mark.slow
 def test_2021_command_line_records_a_hang_and_keeps_its_csv(tmp_path, monkeypatch):
     sol = entry(tmp_path, plan=["ok", "hang"])
     monkeypatch.setenv("PYTHONPATH", str(sol))
@@ -187,6 +191,7 @@ def test_2021_command_line_records_a_hang_and_keeps_its_csv(tmp_path, monkeypatc
     assert "level 6: timeout: act of step 1 took longer than the 1 s decision limit" in errors.read_text()
 
 
+@pytest.mark.slow
 def test_2021_command_line_reports_an_import_error(tmp_path, monkeypatch):
     sol = entry(tmp_path, source="raise ImportError('deliberately broken entry')\n")
     monkeypatch.setenv("PYTHONPATH", str(sol))

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import submission.user_policy as up
+from spec2021 import TASKS, action_layout, env_ids
 from submission import UserPolicy
-from submission.layout import TASK_ARMS, action_layout
 
 
 class ScriptedImpl:
@@ -35,7 +35,7 @@ def scripted(monkeypatch):
     return "scripted"
 
 
-@pytest.mark.parametrize("env_name", [f"{t}-v0" for t in TASK_ARMS])
+@pytest.mark.parametrize("env_name", list(env_ids()))
 def test_contract_for_every_task(env_name, scripted):
     p = UserPolicy(env_name, policy=scripted)
     assert p.obs_mode == "pointcloud"
@@ -56,7 +56,7 @@ def test_config_file_selects_the_policy(tmp_path, scripted):
 
 
 def test_shipped_config_names_a_known_policy_for_every_task():
-    for task in TASK_ARMS:
+    for task in TASKS:
         assert up.configured_policy(task) in up.available_policies()
 
 

@@ -21,20 +21,21 @@ import tempfile
 import zipfile
 from pathlib import Path
 
+from spec2021 import env_ids
+
 ROOT = Path(__file__).resolve().parents[1]
-TASKS = ["OpenCabinetDoor-v0", "OpenCabinetDrawer-v0", "PushChair-v0", "MoveBucket-v0"]
-INCLUDE_DIRS = ("submission", "weights")
+
+INCLUDE_DIRS = ("submission", "spec2021", "weights")
 INCLUDE_FILES = ("user_solution.py", "requirements.txt")
 SKIP_PARTS = ("__pycache__",)
 
 VERIFY_SCRIPT = r'''
 import json, sys, time
-sys.path.insert(0, ".")  # the unpacked zip: only its own relative paths
 import numpy as np
 from user_solution import UserPolicy
-import submission
-assert submission.__file__.startswith(sys.argv[1]), f"imported submission from {submission.__file__}, not the zip"
-sys.path.append(sys.argv[2])  # the kit, for the evaluation env only
+import spec2021, submission
+for package in (submission, spec2021):
+    assert package.__file__.startswith(sys.argv[1]), f"imported {package.__name__} from {package.__file__}, not the zip"
 import maniskill2021
 report = {}
 for env_id in json.loads(sys.argv[3]):
@@ -91,7 +92,8 @@ def build(out: Path, root: Path = ROOT) -> list[str]:
     return names
 
 
-def verify(zip_path: Path, steps: int, tasks=TASKS) -> dict:
+def verify(zip_path: Path, steps: int, tasks=None) -> dict:
+    tasks = list(env_ids()) if tasks is None else list(tasks)
     with tempfile.TemporaryDirectory(prefix="ms2021_submission_") as tmp:
         with zipfile.ZipFile(zip_path) as zf:
             zf.extractall(tmp)
@@ -111,7 +113,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--out", type=Path, default=Path("results/submission.zip"))
     p.add_argument("--verify-steps", type=int, default=5)
-    p.add_argument("--tasks", nargs="+", default=TASKS)
+    p.add_argument("--tasks", nargs="+", default=list(env_ids()))
     p.add_argument("--no-verify", action="store_true")
     args = p.parse_args(argv)
     names = build(args.out)

@@ -10,10 +10,9 @@ import json
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from maniskill2021.evaluation.report import comparison_table
 
-from maniskill2021.evaluation.report import comparison_table  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def load_run(folder: Path) -> tuple[str, dict]:

@@ -19,7 +19,6 @@ import traceback
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
 
 def parse_levels(level_range: str, level_list: str | None) -> list[int]:

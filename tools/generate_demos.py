@@ -12,7 +12,8 @@
    --no-samples, or after the sampler changed); gives the same rows as stage 1 for the same episode:
        python tools/generate_demos.py --env OpenCabinetDrawer-v0 --convert --out demos/OpenCabinetDrawer-v0
 
-Demo levels are 5000+i (the evaluator uses 1000+i and 2000+i). --workers N processes or --ray ADDRESS, in both stages; both resume where a run stopped.
+Demo levels are 5000+i (the evaluator uses 1000+i and 2000+i). --workers N processes or --ray ADDRESS, in both
+stages; both resume where a run stopped.
 
 With --ray on a multi-node cluster, stage 2 workers read OUT/trajectories.h5: OUT must be on storage every node sees.
 
@@ -34,10 +35,9 @@ import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
 import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
 
 DEMO_LEVEL_BASE = 5000
 _state: dict = {}
@@ -54,7 +54,7 @@ def rollout(job: tuple) -> dict:
     env_id, level, policy_kind, noise, learner_dir, beta, with_samples = job
     import maniskill2021
     from maniskill2021.evaluation import load_policy
-    from submission.layout import action_layout
+    from spec2021 import action_layout
 
     if _state.get("env_id") != env_id:
         _state["env"] = maniskill2021.make(env_id, obs_mode="pointcloud", split="train")
@@ -151,6 +151,8 @@ def generate(args) -> None:
     import h5py
     from tqdm import tqdm
 
+    from maniskill2021.robots import CONTROL_MODE
+
     check_levels(args.level_base, args.episodes)
     args.out.mkdir(parents=True, exist_ok=True)
     index_path, h5_path = args.out / "trajectories.json", args.out / "trajectories.h5"
@@ -178,7 +180,7 @@ def generate(args) -> None:
                     g.create_dataset(key, data=r[key], compression="gzip")
                 g.create_dataset("terminated", data=np.array([r["terminated"]]))
                 g.create_dataset("truncated", data=np.array([r["truncated"]]))
-                index["episodes"].append({"episode_id": i, "episode_seed": r["level"], "control_mode": "ms1_2021",
+                index["episodes"].append({"episode_id": i, "episode_seed": r["level"], "control_mode": CONTROL_MODE,
                                           "reset_kwargs": {"seed": r["level"], "options": {"model_id": r["model_id"]}},
                                           "model_id": r["model_id"], "elapsed_steps": len(r["actions"]),
                                           "info": {k: bool(v) for k, v in r["eval_info"].items()},

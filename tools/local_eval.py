@@ -27,15 +27,14 @@ import time
 from dataclasses import asdict
 from pathlib import Path
 
+from maniskill2021.evaluation import POLICY_KINDS, levels_for, summarize
+from maniskill2021.evaluation.report import markdown_table, problems_markdown, problems_text, text_table
+from maniskill2021.evaluation.supervisor import add_limit_arguments, limits_from_args, run_jobs
+from spec2021 import leaderboard_order
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
-from maniskill2021.evaluation import POLICY_KINDS, levels_for, summarize  # noqa: E402
-from maniskill2021.evaluation.report import (LEADERBOARD_ORDER, markdown_table, problems_markdown,  # noqa: E402
-                                             problems_text, text_table)
-from maniskill2021.evaluation.supervisor import add_limit_arguments, limits_from_args, run_jobs  # noqa: E402
-
-ALL_TASKS = list(LEADERBOARD_ORDER)
+ALL_TASKS = list(leaderboard_order())
 ALL_SPLITS = ["train", "test"]
 
 

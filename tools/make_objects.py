@@ -16,17 +16,15 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from maniskill2021.objects import SPLITS, TASK_CATEGORY, default_cache_dir  # noqa: E402
-from maniskill2021.objects import procedural  # noqa: E402
+from maniskill2021.objects import SPLITS, category_of, default_cache_dir, procedural
+from spec2021 import TASKS, task_name
 
 ALL = "all"
 
 
 def parse_args(argv=None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--task", default=ALL, help=f"one of {sorted(TASK_CATEGORY)} (a -v0 suffix is fine) or all")
+    parser.add_argument("--task", default=ALL, help=f"one of {list(TASKS)} (a -v0 suffix is fine) or all")
     parser.add_argument("--split", default=ALL, choices=[*SPLITS, ALL])
     parser.add_argument("--cache-dir", type=Path, default=None, help="default: $MS2021_OBJECT_CACHE or "
                                                                      "~/.cache/maniskill2021/objects")
@@ -42,7 +40,7 @@ def directory_size(path: Path) -> int:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    tasks = sorted(TASK_CATEGORY) if args.task == ALL else [procedural.normalize_task(args.task)]
+    tasks = list(TASKS) if args.task == ALL else [task_name(args.task)]
     splits = list(SPLITS) if args.split == ALL else [args.split]
     cache = (args.cache_dir or default_cache_dir()).expanduser().resolve()
     if args.write_splits:
@@ -50,14 +48,14 @@ def main(argv=None) -> int:
     jobs = [(task, split, record) for task in tasks for split in splits
             for record in procedural.split_records(task, split)]
     start = time.perf_counter()
-    for task, split, record in tqdm(jobs, desc="objects", unit="model"):
-        procedural.generate_model(TASK_CATEGORY[task], record, cache, force=args.force)
+    for task, _split, record in tqdm(jobs, desc="objects", unit="model"):
+        procedural.generate_model(category_of(task), record, cache, force=args.force)
     for task in tasks:
         for split in splits:
             procedural.write_split_info(task, split, cache)
     elapsed = time.perf_counter() - start
     for task in tasks:
-        category_dir = cache / TASK_CATEGORY[task]
+        category_dir = cache / category_of(task)
         print(f"{task:18s} -> {category_dir}")
     size_mib = directory_size(cache) / 2**20
     print(f"{len(jobs)} models in {elapsed:.1f} s; cache {cache} holds {size_mib:.1f} MiB")

@@ -9,8 +9,6 @@ import argparse
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
 import numpy as np
 
 MASK_COLORS = {"handle": (1.0, 0.1, 0.1), "target_link": (1.0, 0.75, 0.0), "robot": (0.2, 0.4, 1.0)}

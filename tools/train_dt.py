@@ -6,18 +6,24 @@
 """
 from __future__ import annotations
 
-import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
-
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "tools"))
 
 import numpy as np
 import torch
 
-from _training import device_of, fit, load_il_member, load_samples, save_curve, split_episodes, subsample_points, write_history
+from submission.learned.training import (
+    device_of,
+    fit,
+    load_il_member,
+    load_samples,
+    save_curve,
+    split_episodes,
+    subsample_points,
+    write_history,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @dataclass

@@ -9,19 +9,25 @@ A DAgger round (see generate_demos.py) adds its samples file and fine-tunes the 
 """
 from __future__ import annotations
 
-import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Optional
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "tools"))
-
 import numpy as np
 import torch
 
-from _training import device_of, fit, load_il_member, load_samples, save_curve, split_episodes, subsample_points, write_history
+from submission.learned.training import (
+    device_of,
+    fit,
+    load_il_member,
+    load_samples,
+    save_curve,
+    split_episodes,
+    subsample_points,
+    write_history,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @dataclass
@@ -59,7 +65,7 @@ class TrainILArgs:
 
 
 def train(args: TrainILArgs) -> dict:
-    from submission.layout import action_layout, agent_layout
+    from spec2021 import action_layout, agent_layout
     from submission.learned.checkpoints import save_member
     from submission.learned.networks import ILConfig, ILNet, action_loss
 

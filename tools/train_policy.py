@@ -17,15 +17,21 @@ import time
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "tools"))
-
 import numpy as np
 import torch
 
-from _training import (device_of, fit_resumable, load_samples, prepare_chunk_data, save_curve, split_episodes,
-                       subsample_points, write_history)
+from submission.learned.training import (
+    device_of,
+    fit_resumable,
+    load_samples,
+    prepare_chunk_data,
+    save_curve,
+    split_episodes,
+    subsample_points,
+    write_history,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @dataclass
@@ -84,7 +90,7 @@ def settings_of(member: dict, overrides: list[str]) -> MemberSettings:
 
 
 def build_il(data, settings: MemberSettings, env_id: str):
-    from submission.layout import agent_layout
+    from spec2021 import agent_layout
     from submission.learned.chunked import ChunkConfig, ChunkILNet
 
     cfg = ChunkConfig(env_name=env_id, agent_dim=agent_layout(env_id).dim, n_masks=data.samples.arrays["seg"].shape[-1],

@@ -12,7 +12,7 @@ import gymnasium
 import numpy as np
 
 import maniskill2021
-from maniskill2021.layout import MAX_EPISODE_STEPS, action_layout
+from spec2021 import MAX_EPISODE_STEPS, action_layout, env_ids
 
 OBS_MODES = ("state", "pointcloud", "rgbd")
 REWARD_TYPES = ("dense", "sparse")
@@ -45,8 +45,8 @@ class Env2021(gym.Env):
 
     def __init__(self, env_id: str, obs_mode: str = DEFAULT_OBS_MODE, reward_type: str = "dense",
                  split: str = "train", objects: str = "procedural", **make_kwargs):
-        if env_id not in maniskill2021.ENV_IDS:
-            raise ValueError(f"unknown 2021 env id {env_id!r}; available: {list(maniskill2021.ENV_IDS)}")
+        if env_id not in env_ids():
+            raise ValueError(f"unknown 2021 env id {env_id!r}; available: {list(env_ids())}")
         check_modes(obs_mode, reward_type)
         self.env_id = env_id
         self._obs_mode, self._reward_type = obs_mode, reward_type
@@ -123,9 +123,9 @@ def make_2021_env(env_id: str, **kwargs) -> Env2021:
 
 
 def register_2021_ids() -> None:
-    """Register the four 2021 ids with old gym (idempotent). No env checker: it uses numpy names that numpy 2
+    """Register the 2021 ids of the task registry with old gym (idempotent). No env checker: it uses numpy names that numpy 2
     removed (np.bool8), and it expects gym 0.26's 5-tuple step, not the 2021 4-tuple."""
-    for env_id in maniskill2021.ENV_IDS:
+    for env_id in env_ids():
         if env_id not in gym.envs.registry:
             gym.register(id=env_id, entry_point=make_2021_env, kwargs={"env_id": env_id}, order_enforce=False,
                          disable_env_checker=True)

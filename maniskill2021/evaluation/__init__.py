@@ -3,8 +3,8 @@ from .episodes import EpisodeResult, run_episode
 from .jobs import EpisodeJobRunner
 from .levels import SPLIT_LEVEL_BASE, levels_for
 from .policies import POLICY_KINDS, load_policy
-from .report import LEADERBOARD_ORDER, summarize
+from .report import summarize
 from .supervisor import EpisodeSupervisor, Limits
 
 __all__ = ["EpisodeResult", "run_episode", "EpisodeJobRunner", "SPLIT_LEVEL_BASE", "levels_for", "POLICY_KINDS",
-           "load_policy", "LEADERBOARD_ORDER", "summarize", "EpisodeSupervisor", "Limits"]
+           "load_policy", "summarize", "EpisodeSupervisor", "Limits"]

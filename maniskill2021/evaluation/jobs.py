@@ -51,6 +51,7 @@ class EpisodeJobRunner:
 
     def _env_and_policy(self, env_id: str, split: str):
         import maniskill2021
+
         from . import load_policy
 
         cfg = self.config

@@ -5,7 +5,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..layout import action_layout
+from spec2021 import action_layout
+
 from .entries import import_entry
 
 POLICY_KINDS = ("user_solution", "hrm", "ensemble", "il", "dt", "random")

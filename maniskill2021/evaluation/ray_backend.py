@@ -9,7 +9,6 @@ call sent to an actor Ray is still restarting fails as "unavailable", so the dea
 """
 from __future__ import annotations
 
-import sys
 import time
 from pathlib import Path
 from typing import Iterator
@@ -24,9 +23,8 @@ def _actor_class():
 
     @ray.remote(num_cpus=1, max_restarts=0, max_task_retries=0)
     class EpisodeWorker:
-        def __init__(self, config: dict, limits: dict, root: str):
-            if root not in sys.path:
-                sys.path.insert(0, root)
+        def __init__(self, config: dict, limits: dict):
+            # the kit is importable in the actor: installed on the node, or through the runtime env's PYTHONPATH
             from maniskill2021.evaluation.supervisor import EpisodeSupervisor, Limits
 
             self._supervisor = EpisodeSupervisor(config, Limits(**limits), workers=1)
@@ -72,7 +70,7 @@ def run_on_ray(address: str, jobs: list, config: dict, workers: int, root: Path,
                         "memory_gb": limits.memory_gb}
 
         def new_actor():
-            return worker_cls.remote(config, limit_fields, str(root))
+            return worker_cls.remote(config, limit_fields)
 
         actors = [new_actor() for _ in range(max(workers, 1))]
         pending: dict = {}  # ref -> (actor, job, submitted at)

@@ -3,9 +3,8 @@ from __future__ import annotations
 
 from collections import defaultdict
 
-LEADERBOARD_ORDER = ("MoveBucket-v0", "OpenCabinetDoor-v0", "OpenCabinetDrawer-v0", "PushChair-v0")
-SHORT_NAMES = {"MoveBucket-v0": "MoveBucket", "OpenCabinetDoor-v0": "OpenDoor", "OpenCabinetDrawer-v0": "OpenDrawer",
-               "PushChair-v0": "PushChair"}
+from spec2021 import leaderboard_order, task_spec
+
 SPLITS = ("train", "test")
 ERROR_KINDS = ("error", "crash", "timeout")
 ERROR_KIND_WORDS = {"error": "errored", "crash": "crashed", "timeout": "timed out"}
@@ -83,8 +82,8 @@ def summarize(episodes: list[dict]) -> dict:
 def leaderboard_columns(summary: dict) -> list[tuple[str, float | None]]:
     cols = []
     for split in SPLITS:
-        for env_id in LEADERBOARD_ORDER:
-            cols.append((f"{SHORT_NAMES[env_id]} {split.capitalize()}", summary["per_split"].get(f"{env_id}/{split}")))
+        for env_id in leaderboard_order():
+            cols.append((f"{task_spec(env_id).column} {split.capitalize()}", summary["per_split"].get(f"{env_id}/{split}")))
     cols.append(("Final", summary["final_score"]))
     return cols
 

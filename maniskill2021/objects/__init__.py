@@ -12,12 +12,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import partnet, procedural
-from .procedural import SPLITS, TASK_CATEGORY, normalize_task
+from .procedural import SPLITS, category_of
 
 SOURCES = ("procedural", "partnet")
 CACHE_ENV = "MS2021_OBJECT_CACHE"
 
-__all__ = ["TASK_CATEGORY", "SPLITS", "SOURCES", "ObjectModel", "default_cache_dir", "split_model_ids",
+__all__ = ["category_of", "SPLITS", "SOURCES", "ObjectModel", "default_cache_dir", "split_model_ids",
            "get_model", "ensure_split", "held_out_variations"]
 
 
@@ -46,7 +46,7 @@ def _check_source(source: str) -> str:
 
 
 def split_model_ids(task: str, split: str, source: str = "procedural") -> list[str]:
-    category = TASK_CATEGORY[normalize_task(task)]
+    category = category_of(task)
     if _check_source(source) == "partnet":
         return partnet.split_model_ids(category, split)
     return procedural.split_model_ids(task, procedural.check_split(split))
@@ -54,11 +54,11 @@ def split_model_ids(task: str, split: str, source: str = "procedural") -> list[s
 
 def held_out_variations(task: str) -> list[str]:
     """Shape variations that occur only in the procedural test split of a task."""
-    return list(procedural.load_splits()["tasks"][normalize_task(task)]["held_out_variations"])
+    return list(procedural.category_splits(category_of(task))["held_out_variations"])
 
 
 def get_model(task: str, split: str, model_id: str, source: str = "procedural", cache_dir=None) -> ObjectModel:
-    category = TASK_CATEGORY[normalize_task(task)]
+    category = category_of(task)
     model_id = str(model_id)
     if _check_source(source) == "partnet":
         urdf, scale, info = partnet.model_entry(category, split, model_id)

@@ -11,7 +11,6 @@ import fcntl
 import hashlib
 import json
 import os
-import re
 import shutil
 import tempfile
 from dataclasses import dataclass
@@ -21,11 +20,11 @@ from typing import Callable
 
 import numpy as np
 
+from spec2021 import TASKS, task_name, task_spec
+
 from . import bucket, cabinet, chair
 from .urdf import URDF_NAME, ModelSpec, model_files, write_files
 
-TASK_CATEGORY = {"OpenCabinetDoor": "cabinet_door", "OpenCabinetDrawer": "cabinet_drawer",
-                 "PushChair": "chair", "MoveBucket": "bucket"}
 SPLITS = ("train", "test")
 SPLIT_SIZES = {"train": 30, "test": 12}
 SPLITS_PATH = Path(__file__).with_name("splits.json")
@@ -37,7 +36,6 @@ BASE_SEED = 2021
 CATEGORY_SEED = {"cabinet_door": 1, "cabinet_drawer": 2, "chair": 3, "bucket": 4}
 SPLIT_SEED = {"train": 0, "test": 1}
 META_NAME = "meta.json"
-_TASK_VERSION_SUFFIX = re.compile(r"-v\d+$")
 
 
 @dataclass(frozen=True)
@@ -71,14 +69,6 @@ GENERATORS = {
 # ------------------------------------------------------------------------------------------ names & checks
 
 
-def normalize_task(task: str) -> str:
-    """'OpenCabinetDoor-v0' -> 'OpenCabinetDoor'; unknown names raise ValueError listing the valid ones."""
-    name = _TASK_VERSION_SUFFIX.sub("", str(task))
-    if name not in TASK_CATEGORY:
-        raise ValueError(f"unknown task {task!r}; valid tasks: {sorted(TASK_CATEGORY)} (an '-v0' suffix is allowed)")
-    return name
-
-
 def check_split(split: str) -> str:
     if split not in SPLITS:
         raise ValueError(f"unknown split {split!r}; valid splits: {list(SPLITS)}")
@@ -86,7 +76,7 @@ def check_split(split: str) -> str:
 
 
 def category_of(task: str) -> str:
-    return TASK_CATEGORY[normalize_task(task)]
+    return task_spec(task).object_category
 
 
 def model_id_for(category: str, split: str, index: int) -> str:
@@ -115,7 +105,7 @@ def sample_record(category: str, split: str, index: int) -> dict:
 def build_splits(sizes: dict | None = None) -> dict:
     sizes = sizes or SPLIT_SIZES
     tasks = {}
-    for task, category in TASK_CATEGORY.items():
+    for task, category in ((spec.name, spec.object_category) for spec in TASKS.values()):
         generator = GENERATORS[category]
         entry = {"category": category, "held_out_variations": list(generator.held_out_variations),
                  "held_out_handle_styles": list(generator.held_out_handle_styles)}
@@ -141,8 +131,16 @@ def load_splits(path: Path = SPLITS_PATH) -> dict:
     return data
 
 
+def category_splits(category: str) -> dict:
+    """The splits.json entry of an object category: every task with that category draws from the same models."""
+    for entry in load_splits()["tasks"].values():
+        if entry["category"] == category:
+            return entry
+    raise ValueError(f"{SPLITS_PATH.name} has no split of category {category!r}")
+
+
 def split_records(task: str, split: str) -> list[dict]:
-    return load_splits()["tasks"][normalize_task(task)][check_split(split)]
+    return category_splits(category_of(task))[check_split(split)]
 
 
 def split_model_ids(task: str, split: str) -> list[str]:
@@ -155,7 +153,7 @@ def find_record(task: str, split: str, model_id: str) -> dict:
         if record["model_id"] == model_id:
             return record
     ids = [r["model_id"] for r in records]
-    raise ValueError(f"unknown model id {model_id!r} for {normalize_task(task)}/{split}; "
+    raise ValueError(f"unknown model id {model_id!r} for {task_name(task)}/{split}; "
                      f"valid ids: {ids[0]} .. {ids[-1]} ({len(ids)} models)")
 
 
@@ -186,7 +184,7 @@ def _split_info_text(task: str, split: str) -> str:
 
 
 def split_info(task: str, split: str) -> dict:
-    return json.loads(_split_info_text(normalize_task(task), check_split(split)))
+    return json.loads(_split_info_text(task_name(task), check_split(split)))
 
 
 # ------------------------------------------------------------------------------------------ cache
@@ -271,7 +269,7 @@ def info_path(cache_dir: Path, category: str, split: str) -> Path:
 def write_split_info(task: str, split: str, cache_dir: Path) -> Path:
     """The per-category info file lists every model of the split (it depends on params only)."""
     path = info_path(cache_dir, category_of(task), split)
-    text = _split_info_text(normalize_task(task), split)
+    text = _split_info_text(task_name(task), split)
     if not path.exists() or path.read_text() != text:
         _atomic_write_text(path, text)
     return path

@@ -4,25 +4,23 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-import sapien
-import torch
 from mani_skill.agents.base_agent import BaseAgent
 from mani_skill.agents.registration import register_agent
 
-from ..layout import ARM_SIDES, AgentLayout
+from spec2021 import ARM_SIDES, AgentLayout
 
 from .assets import patched_urdf
-from .controller import MS1ControllerConfig, base_joint_names, controlled_joint_names
+from .controller import Controller2021Config, controlled_joint_names
 
-CONTROL_MODE = "ms1_2021"
+CONTROL_MODE = "mobile_2021"
 INITIAL_ARM_QPOS = (0.0, 0.0, 0.0, -1.5, 0.0, 3.0, 0.78)
 INITIAL_FINGER_QPOS = 0.02
-FINGER_TIP_OFFSET = 0.035  # along the finger link z (the hand's approach axis), spec 2.4
+FINGER_TIP_OFFSET = 0.035  # along the finger link z (the hand's approach axis), docs/spec_2021.md §2.4
 GRIPPER_FRICTION = 2.0
 GRIPPER_PATCH_RADIUS = 0.1
 # Collision group 2 bit shared with the ground so the 1.6 m body box hanging below the lift never touches it.
 BODY_GROUND_IGNORE_BIT = 30
-UID_PREFIX = {1: "ms1_mobile_panda_single_arm_2021", 2: "ms1_mobile_panda_dual_arm_2021"}
+UID_PREFIX = {1: "mobile_panda_single_arm_2021", 2: "mobile_panda_dual_arm_2021"}
 
 
 class MobilePanda2021(BaseAgent):
@@ -41,7 +39,7 @@ class MobilePanda2021(BaseAgent):
 
     @property
     def _controller_configs(self):
-        return {CONTROL_MODE: MS1ControllerConfig(n_arms=self.n_arms)}
+        return {CONTROL_MODE: Controller2021Config(n_arms=self.n_arms)}
 
     def _after_init(self):
         self.layout = AgentLayout(self.n_arms)

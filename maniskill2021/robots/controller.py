@@ -1,6 +1,6 @@
 """The 2021 (ManiSkill 1) controller, re-created on ManiSkill3: one normalized action drives every joint.
 
-2021 semantics (spec 2.2-2.3): base xy velocity is ego-centric and re-rotated by the current yaw at every
+2021 semantics (docs/spec_2021.md §2.2-2.3): base xy velocity is ego-centric and re-rotated by the current yaw at every
 100 Hz control tick; every velocity command passes a 40 Hz first-order low-pass filter; fingers take a
 "position" target of 100*a metres through a PID, so in effect +1 opens and -1 squeezes with ~100 N.
 Physics runs at 500 Hz, so one env step (0.05 s) = 25 physics steps = 5 control ticks.
@@ -18,7 +18,7 @@ import torch
 from gymnasium import spaces
 from mani_skill.agents.controllers.base_controller import BaseController, ControllerConfig
 
-from ..layout import ARM_SIDES, ActionLayout
+from spec2021 import ARM_SIDES, ActionLayout
 
 CONTROL_FREQ_HZ = 100
 LPF_CUTOFF_HZ = 40.0
@@ -57,7 +57,7 @@ def ego_to_world(vx: float, vy: float, yaw: float) -> tuple[float, float]:
 
 
 @dataclass
-class MS1ControllerConfig(ControllerConfig):
+class Controller2021Config(ControllerConfig):
     n_arms: int = 1
     joint_names: list[str] = field(default_factory=list)
 
@@ -67,11 +67,11 @@ class MS1ControllerConfig(ControllerConfig):
 
     @property
     def controller_cls(self):
-        return MS1Controller
+        return Controller2021
 
 
-class MS1Controller(BaseController):
-    config: MS1ControllerConfig
+class Controller2021(BaseController):
+    config: Controller2021Config
 
     def __init__(self, config, articulation, control_freq, sim_freq=None, scene=None):
         super().__init__(config, articulation, control_freq, sim_freq, scene)

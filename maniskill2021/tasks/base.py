@@ -16,7 +16,8 @@ from mani_skill.sensors.camera import CameraConfig
 from mani_skill.utils import sapien_utils
 from mani_skill.utils.structs.types import DefaultMaterialsConfig, SceneConfig, SimConfig
 
-from ..layout import AgentLayout, TASK_MASKS
+from spec2021 import AgentLayout, task_masks
+
 from ..objects import ObjectModel, get_model, split_model_ids
 from ..robots import agent_class
 from ..robots.agents import BODY_GROUND_IGNORE_BIT
@@ -28,7 +29,7 @@ ENV_STEP_HZ = 20
 CAMERA_WIDTH, CAMERA_HEIGHT = 400, 160
 CAMERA_FOVY = math.pi / 3
 CAMERA_NEAR, CAMERA_FAR = 0.1, 10.0
-# MS1 mounting quaternions (wxyz): yaw 0, -120, +120 degrees, all pitched 45 degrees down, looking along +x.
+# 2021 mounting quaternions (wxyz): yaw 0, -120, +120 degrees, all pitched 45 degrees down, looking along +x.
 CAMERA_QUATERNIONS = (
     (0.9238795, 0.0, 0.3826834, 0.0),
     (0.46193977, 0.33141357, 0.19134172, -0.80010315),
@@ -49,7 +50,7 @@ DIRECTIONAL_LIGHTS = (((1, -1, -1), (0.3, 0.3, 0.3)), ((0, 0, -1), (1, 1, 1)))
 
 
 def add_2021_lights(scene) -> None:
-    """The 2021 lighting (spec 3.1); works on a ManiSkill scene and on a bare sapien.Scene."""
+    """The 2021 lighting (docs/spec_2021.md §3.1); works on a ManiSkill scene and on a bare sapien.Scene."""
     scene.set_ambient_light(list(AMBIENT_LIGHT))
     for p in POINT_LIGHTS:
         scene.add_point_light(list(p), [1, 1, 1])
@@ -110,7 +111,7 @@ def unflatten_like(template: dict, flat: torch.Tensor, start: int = 0) -> tuple[
     return out, start
 
 
-class MS1BaseEnv(BaseEnv):
+class BaseEnv2021(BaseEnv):
     TASK: str = ""
     N_ARMS: int = 1
     CAMERA_MOUNT_HEIGHT = 1.5
@@ -132,7 +133,7 @@ class MS1BaseEnv(BaseEnv):
         if not self.model_ids:
             raise ValueError(f"no models for {self.TASK} split={split!r} objects={objects!r}")
         self.obs_mode_2021 = obs_mode
-        self.mask_names = TASK_MASKS[self.TASK]
+        self.mask_names = task_masks(self.TASK)
         self.agent_layout = AgentLayout(self.N_ARMS)
         self._model: ObjectModel | None = None
         self._loaded_model_id: str | None = None

@@ -1,4 +1,7 @@
-"""OpenCabinetDoor-v0 and OpenCabinetDrawer-v0 (spec 5.2): open the target door/drawer to 90% of its range."""
+"""OpenCabinetDoor-v0 and OpenCabinetDrawer-v0 (docs/spec_2021.md §5.2).
+
+Open the target door / drawer of a fixed cabinet to 90% of its joint range and leave it still.
+"""
 from __future__ import annotations
 
 import math
@@ -7,11 +10,10 @@ import numpy as np
 import sapien
 import torch
 from mani_skill.utils import sapien_utils
-from mani_skill.utils.registration import register_env
 
 from ..objects import ObjectModel
 from . import geometry as geo
-from .base import MS1BaseEnv, StaticTracker, load_articulation
+from .base import BaseEnv2021, StaticTracker, load_articulation
 
 CABINET_FRICTION = 1.0
 OPEN_EXTENT = 0.9
@@ -29,7 +31,7 @@ HANDLE_SAMPLE_POINTS = 100
 MAX_DOF = 8
 
 
-class OpenCabinetEnv(MS1BaseEnv):
+class OpenCabinetEnv(BaseEnv2021):
     N_ARMS = 1
     JOINT_TYPE = "revolute"
     OBJECT_FRICTION = CABINET_FRICTION
@@ -138,7 +140,7 @@ class OpenCabinetEnv(MS1BaseEnv):
         indicator[self.target_index] = 1.0
         return np.concatenate([cabinet, indicator])
 
-    # ---- reward (in the spirit of spec 6) ------------------------------------------------------
+    # ---- reward (in the spirit of docs/spec_2021.md §6) ----------------------------------------
     def compute_dense_reward(self, obs, action, info):
         tips = self.agent.finger_tips()[0]
         handle = self.handle_world_points()
@@ -159,13 +161,74 @@ class OpenCabinetEnv(MS1BaseEnv):
         return torch.tensor([reward + stage], dtype=torch.float32)
 
 
-@register_env("MS1OpenCabinetDoor-v0", max_episode_steps=200)
+# The two cabinet tasks share their task card but for the target joint (ManiSkill3-style cards, in __doc__).
+_CABINET_CARD = """
+    **Randomizations:**
+    A level L is `reset(seed=L)`: one `np.random.RandomState(L)` draws, in the 2021 order (base.py):
+    - the cabinet model, uniformly among the models of the split (`split` "train" / "test", `objects`
+      "procedural" / "partnet"; `model_ids=[...]` replaces the list, `options["model_id"]` overrides the draw);
+    - the robot's start pose: base at PLACEMENT_CENTER (0, 0.8) + d * (cos theta, sin theta), d uniform in
+      ROBOT_DIST [1.6, 1.8] m and theta uniform in ROBOT_THETA [0.9 pi, 1.1 pi] (in front of the cabinet, whose
+      front faces -x); base yaw theta - pi + delta (facing the placement centre), delta uniform in
+      ROBOT_YAW_PERTURB [-0.05 pi, 0.05 pi] (+-9 degrees); the height joint at ROBOT_START_HEIGHT (0.0001 m) and
+      the arm in the fixed 2021 rest configuration;
+{target}    - per joint, a friction uniform in JOINT_FRICTION [0.05, 0.15] and a damping uniform in JOINT_DAMPING
+      [5, 20] (drive stiffness 0, velocity target 0): every joint draws, fixed ones too, to keep the 2021 stream,
+      and only the movable ones get the values.
+    Not randomised: the cabinet's root is fixed at the origin with yaw 0, lifted so that its lowest point (every
+    joint at its lower limit) is at z = 0; every joint starts at its lower limit with zero velocity; the cabinet
+    and the ground have friction CABINET_FRICTION (1.0).
+
+    **Success Conditions:**
+    `evaluate()` reports, at every env step:
+    - "open_enough": the target joint's qpos >= lower + OPEN_EXTENT * (upper - lower), OPEN_EXTENT = 0.9;
+    - "cabinet_static": the target link is static (`StaticTracker`, the 2021 check_actor_static, with
+      STATIC_MAX_V 0.1 and STATIC_MAX_ANG_V 1.0): on the first step its speed is <= 0.1 m/s and its angular
+      speed <= 1.0 rad/s; afterwards, over the last control step (1/20 s), its origin moved <= 0.005 m and it
+      turned by at most 0.05 pi rad (the 2021 angle distance is the angle divided by pi);
+    - "success": open_enough and cabinet_static.
+    `Wrapper2021` (what `maniskill2021.make` returns) sets `info["eval_info"][flag]` once a flag has held for
+    SUCCESS_STEPS (10) consecutive env steps; the episode terminates when eval_info["success"] is set and is
+    truncated at 200 steps otherwise.
+
+    **Observation / action:**
+    The single-arm 2021 layout: a 13-D action in [-1, 1] (`spec2021.layout.ActionLayout(1)`, docs/spec_2021.md
+    §2.2) and a 38-D obs["agent"] (`AgentLayout(1)`, §2.4). obs_mode "pointcloud" (the default) adds
+    obs["pointcloud"] with "xyz", "rgb" and "seg" (§3.2), fused from the three base-mounted cameras (every pixel
+    a point); "seg" has three masks, in this order: "handle" (target-link points inside the link-frame boxes of
+    its handle shapes, grown by HANDLE_MASK_MARGIN 3 mm), "target_link", "robot". obs_mode "rgbd" gives the same
+    masks per pixel; "state" is the 37-D cabinet state (root pose and velocities, qpos and qvel padded to
+    MAX_DOF 8, one-hot of the target joint) followed by the agent vector. The task: docs/spec_2021.md §5.2.
+"""
+_DOOR_TARGET = """\
+    - the target door, uniformly among the cabinet's revolute (and revolute_unwrapped) joints whose child link
+      has a render shape named "handle" (a model without one is refused when it is loaded);
+"""
+_DRAWER_TARGET = """\
+    - the target drawer, uniformly among the cabinet's prismatic joints whose child link has a render shape
+      named "handle" (a model without one is refused when it is loaded);
+"""
+
+
 class OpenCabinetDoorEnv(OpenCabinetEnv):
+    __doc__ = """
+    **Task Description:**
+    Drive the single-arm mobile Panda up to a fixed cabinet and open its target door (a revolute joint) to at
+    least 90% of the joint's range, then leave the door still.
+
+""" + _CABINET_CARD.format(target=_DOOR_TARGET)
+
     TASK = "OpenCabinetDoor"
     JOINT_TYPE = "revolute"
 
 
-@register_env("MS1OpenCabinetDrawer-v0", max_episode_steps=200)
 class OpenCabinetDrawerEnv(OpenCabinetEnv):
+    __doc__ = """
+    **Task Description:**
+    Drive the single-arm mobile Panda up to a fixed cabinet and pull its target drawer (a prismatic joint) out to
+    at least 90% of the joint's range, then leave the drawer still.
+
+""" + _CABINET_CARD.format(target=_DRAWER_TARGET)
+
     TASK = "OpenCabinetDrawer"
     JOINT_TYPE = "prismatic"

@@ -8,13 +8,13 @@ from mani_skill.utils import sapien_utils
 
 from ..objects import ObjectModel
 from . import geometry as geo
-from .base import MS1BaseEnv, StaticTracker, load_articulation
+from .base import BaseEnv2021, StaticTracker, load_articulation
 
 STATIC_MAX_V, STATIC_MAX_ANG_V = 0.1, 0.2
 OBJECT_SAMPLE_POINTS = 512
 
 
-class FreeObjectEnv(MS1BaseEnv):
+class FreeObjectEnv(BaseEnv2021):
     N_ARMS = 2
     MAX_DOF = 0
 

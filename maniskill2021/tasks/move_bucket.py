@@ -1,4 +1,7 @@
-"""MoveBucket-v0 (spec 5.4): lift a bucket with a ball in it onto the platform at the origin, upright and still."""
+"""MoveBucket-v0 (docs/spec_2021.md §5.4).
+
+Lift a bucket with a ball in it onto the platform at the origin, upright and still.
+"""
 from __future__ import annotations
 
 import math
@@ -6,7 +9,6 @@ import math
 import numpy as np
 import sapien
 import torch
-from mani_skill.utils.registration import register_env
 
 from ..objects import ObjectModel
 from . import geometry as geo
@@ -27,6 +29,59 @@ SUCCESS_TILT = 0.1 * math.pi
 
 
 class MoveBucketEnv(FreeObjectEnv):
+    """
+    **Task Description:**
+    With the dual-arm mobile Panda, lift a bucket (a free articulation with a swinging handle) that holds a ball
+    onto the platform at the origin and leave it there upright and still, with the ball still inside.
+
+    **Randomizations:**
+    A level L is `reset(seed=L)`: one `np.random.RandomState(L)` draws, in the 2021 order (base.py):
+    - the bucket model, uniformly among the models of the split (`split` "train" / "test", `objects`
+      "procedural" / "partnet"; `model_ids=[...]` replaces the list, `options["model_id"]` overrides the draw);
+    - the bucket's pose: at distance uniform in BUCKET_DIST [0.8, 1.2] m from the origin, polar angle theta
+      uniform in BUCKET_THETA [-pi, pi], standing on the floor (lowest point at z = 0 with the handle at rest),
+      yaw uniform in BUCKET_YAW [-pi, pi];
+    - the robot's start pose: base at r * (cos a, sin a) from the bucket, a = theta + phi, r uniform in
+      ROBOT_DIST [0.6, 0.8] m and phi uniform in ROBOT_PHI [-0.4 pi, 0.4 pi] (on the side away from the
+      platform); base yaw a - pi (facing the bucket) plus a perturbation uniform in ROBOT_YAW_PERTURB
+      [-0.05 pi, 0.05 pi]; the height joint at ROBOT_START_HEIGHT (0.5 m) and both arms in the fixed 2021 rest
+      configuration.
+    Not randomised: no joint friction or damping is drawn; the handle joint (the first active joint) has its
+    limits narrowed by HANDLE_LIMIT_SHRINK (10% of the range) at each end and starts at the narrowed lower limit,
+    the bucket at rest; the ball (radius BALL_RADIUS 0.05 m, density BALL_DENSITY 1000 kg/m^3, cyan) is released
+    at rest over the bucket root's xy with its bottom at the top of the bucket's bounding box, and the scene is
+    stepped SETTLE_SIM_STEPS (25) simulation steps (0.05 s at 500 Hz) before the first observation; the platform
+    is a static box of half size PLATFORM_HALF_SIZE (0.3, 0.3, 0.1) m centred at the origin (its top 0.1 m above
+    the floor); bucket density BUCKET_DENSITY (1000 kg/m^3); friction BUCKET_FRICTION (0.5) for the bucket, the
+    platform and the ground.
+
+    **Success Conditions:**
+    `evaluate()` reports, at every env step:
+    - "balls_in_bucket": the ball's centre is strictly inside the collision bounding box of the bucket's body
+      (the handle joint's parent link), taken in the body's own frame;
+    - "bucket_above_platform": the root link's xy distance to the origin < TARGET_RADIUS (0.3 m); there is no
+      height test;
+    - "bucket_standing": the angle between the world z axis and the root link's z axis < SUCCESS_TILT
+      (0.1 pi, 18 degrees);
+    - "bucket_static": the root link is static (`StaticTracker` with STATIC_MAX_V 0.1 and STATIC_MAX_ANG_V 0.2
+      of mobile.py): on the first step its speed is <= 0.1 m/s and its angular speed <= 0.2 rad/s; afterwards,
+      over the last control step (1/20 s), its origin moved <= 0.005 m and it turned by at most 0.01 pi rad (the
+      2021 angle distance is the angle divided by pi);
+    - "success": all four.
+    `Wrapper2021` (what `maniskill2021.make` returns) sets `info["eval_info"][flag]` once a flag has held for
+    SUCCESS_STEPS (10) consecutive env steps; the episode terminates when eval_info["success"] is set and is
+    truncated at 200 steps otherwise.
+
+    **Observation / action:**
+    The dual-arm 2021 layout: a 22-D action in [-1, 1] (`spec2021.layout.ActionLayout(2)`, docs/spec_2021.md
+    §2.2) and a 68-D obs["agent"] (`AgentLayout(2)`, §2.4). obs_mode "pointcloud" (the default) adds
+    obs["pointcloud"] with "xyz", "rgb" and "seg" (§3.2), fused from the three base-mounted cameras (every pixel
+    a point); "seg" has one mask, "robot": the bucket, the platform and the floor are points in no mask and the
+    ball is told by its colour (the "cyan_ball" ColourMarker of spec2021.tasks). obs_mode "rgbd" gives the same mask per
+    pixel; "state" is the ball's 13-D rigid state and the 17-D bucket state (root pose and velocities, qpos and
+    qvel padded to MAX_DOF 2) followed by the agent vector. The task: docs/spec_2021.md §5.4.
+    """
+
     TASK = "MoveBucket"
     MAX_DOF = 2
     ROBOT_START_HEIGHT = 0.5
@@ -38,7 +93,8 @@ class MoveBucketEnv(FreeObjectEnv):
 
         builder = self.scene.create_actor_builder()
         builder.add_box_collision(half_size=PLATFORM_HALF_SIZE, material=sapien.physx.PhysxMaterial(BUCKET_FRICTION, BUCKET_FRICTION, 0.0))
-        builder.add_box_visual(half_size=PLATFORM_HALF_SIZE, material=sapien.render.RenderMaterial(base_color=PLATFORM_COLOR, roughness=0.9, metallic=0.0, specular=0.0))
+        look = sapien.render.RenderMaterial(base_color=PLATFORM_COLOR, roughness=0.9, metallic=0.0, specular=0.0)
+        builder.add_box_visual(half_size=PLATFORM_HALF_SIZE, material=look)
         builder.initial_pose = sapien.Pose()
         self.platform = builder.build_static(name="platform")
 
@@ -135,5 +191,3 @@ class MoveBucketEnv(FreeObjectEnv):
             stage -= 2.0
         return torch.tensor([reward + stage], dtype=torch.float32)
 
-
-register_env("MS1MoveBucket-v0", max_episode_steps=200)(MoveBucketEnv)

@@ -1,4 +1,7 @@
-"""PushChair-v0 (spec 5.3): push a swivel chair onto the red target at the origin and leave it standing still."""
+"""PushChair-v0 (docs/spec_2021.md §5.3).
+
+Push a swivel chair onto the red target at the origin and leave it standing still.
+"""
 from __future__ import annotations
 
 import math
@@ -6,7 +9,6 @@ import math
 import numpy as np
 import sapien
 import torch
-from mani_skill.utils.registration import register_env
 
 from ..objects import ObjectModel
 from . import geometry as geo
@@ -31,6 +33,57 @@ def _has_shape(link, *name_parts: str) -> bool:
 
 
 class PushChairEnv(FreeObjectEnv):
+    """
+    **Task Description:**
+    With the dual-arm mobile Panda, push a swivel chair (a free, unfixed articulation on casters) onto the red
+    target at the origin and leave it there upright and still.
+
+    **Randomizations:**
+    A level L is `reset(seed=L)`: one `np.random.RandomState(L)` draws, in the 2021 order (base.py):
+    - the chair model, uniformly among the models of the split (`split` "train" / "test", `objects`
+      "procedural" / "partnet"; `model_ids=[...]` replaces the list, `options["model_id"]` overrides the draw);
+    - the chair's position: at distance uniform in CHAIR_DIST [0.8, 1.2] m from the origin, polar angle theta
+      uniform in CHAIR_THETA [-pi, pi], at the model's stored height (info "position": wheels on the floor);
+      its yaw turns the seat's front toward the target (procedural models: info "seat_forward"; PartNet: the
+      2021 rule on the seat link's world yaw) plus a perturbation uniform in CHAIR_YAW_PERTURB [-0.4 pi, 0.4 pi];
+    - the robot's start pose: base at r * (cos psi, sin psi) from the chair, psi = theta + chair perturbation +
+      phi, r uniform in ROBOT_DIST [0.8, 1.2] m and phi uniform in ROBOT_PHI [-0.2 pi, 0.2 pi] (on the side
+      away from the target, behind the backrest of a procedural chair); base yaw psi - pi (facing the chair)
+      plus a perturbation uniform in ROBOT_YAW_PERTURB [-0.05 pi, 0.05 pi]; the height joint at
+      ROBOT_START_HEIGHT (0.9 m) and both arms in the fixed 2021 rest configuration;
+    - per active joint, a friction and a damping (drive stiffness 0, velocity target 0): seat swivel joints
+      (parent link named "*helper*", or child link with a "seat" shape) SWIVEL_FRICTION [0.05, 0.15] and
+      SWIVEL_DAMPING [5, 15]; every other joint (casters, wheels) CASTER_FRICTION [0, 0.1] and CASTER_DAMPING
+      [0, 0.5].
+    Not randomised: the joints start at the model's info "initial_qpos" (zeros where it has none) and the chair
+    at rest; density CHAIR_DENSITY (200 kg/m^3); friction CHAIR_FRICTION (0.1) for the chair and the ground,
+    WHEEL_FRICTION (1.0) for the collision shapes of links with a "wheel" render shape; the target is a
+    visual-only red sphere of radius TARGET_RADIUS (0.15 m) centred at the origin.
+
+    **Success Conditions:**
+    `evaluate()` reports, at every env step, for the chair's root link (the star base of a procedural chair):
+    - "chair_close_to_target": its xy distance to the origin < SUCCESS_DIST (0.15 m);
+    - "chair_standing": the angle between the world z axis and its z axis < SUCCESS_TILT (0.05 pi, 9 degrees);
+    - "chair_static": it is static (`StaticTracker` with STATIC_MAX_V 0.1 and STATIC_MAX_ANG_V 0.2 of mobile.py):
+      on the first step its speed is <= 0.1 m/s and its angular speed <= 0.2 rad/s; afterwards, over the last
+      control step (1/20 s), its origin moved <= 0.005 m and it turned by at most 0.01 pi rad (the 2021 angle
+      distance is the angle divided by pi);
+    - "success": all three.
+    `Wrapper2021` (what `maniskill2021.make` returns) sets `info["eval_info"][flag]` once a flag has held for
+    SUCCESS_STEPS (10) consecutive env steps; the episode terminates when eval_info["success"] is set and is
+    truncated at 200 steps otherwise.
+
+    **Observation / action:**
+    The dual-arm 2021 layout: a 22-D action in [-1, 1] (`spec2021.layout.ActionLayout(2)`, docs/spec_2021.md
+    §2.2) and a 68-D obs["agent"] (`AgentLayout(2)`, §2.4). obs_mode "pointcloud" (the default) adds
+    obs["pointcloud"] with "xyz", "rgb" and "seg" (§3.2), fused from the three base-mounted cameras (mounted
+    CAMERA_MOUNT_HEIGHT 2.0 m above the base here; every pixel a point); "seg" has one mask, "robot": the chair
+    is among the points in no mask (with the floor) and the red target is told by its colour (the "red_target"
+    ColourMarker of spec2021.tasks). obs_mode "rgbd" gives the same mask per pixel; "state" is the 63-D chair
+    state (root pose and velocities, qpos and qvel padded to MAX_DOF 25) followed by the agent vector. The task:
+    docs/spec_2021.md §5.3.
+    """
+
     TASK = "PushChair"
     MAX_DOF = 25
     CAMERA_MOUNT_HEIGHT = 2.0
@@ -127,5 +180,3 @@ class PushChairEnv(FreeObjectEnv):
             stage -= 5.0
         return torch.tensor([2.0 * (reward + stage)], dtype=torch.float32)
 
-
-register_env("MS1PushChair-v0", max_episode_steps=200)(PushChairEnv)

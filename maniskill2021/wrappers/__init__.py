@@ -1,3 +1,3 @@
-from .ms1 import MS1Wrapper, SUCCESS_STEPS, validate_action
+from .wrapper2021 import SUCCESS_STEPS, Wrapper2021, validate_action
 
-__all__ = ["MS1Wrapper", "SUCCESS_STEPS", "validate_action"]
+__all__ = ["Wrapper2021", "SUCCESS_STEPS", "validate_action"]

@@ -15,61 +15,94 @@ Strategy (all estimates from the observation):
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
 
-from ..layout import ARM_JOINT_SPEED, BASE_LINEAR_SPEED, BASE_YAW_RATE, DUAL_ARM_ACTION, HEIGHT_SPEED
+from spec2021 import DUAL_ARM_ACTION
+
+from .bucket_perception import (
+    PLATFORM_TOP_Z,
+    cyan_mask,
+    estimate_bucket,
+    estimate_platform,
+    solve_press_ik,
+)
 from .core import Call, Plan, SubTask
-from .bucket_perception import (PLATFORM_TOP_Z, cyan_mask, estimate_bucket, estimate_platform, solve_press_ik, tip_and_jacobian)
-from .. import kinematics as kin
+from .motion import joint_servo, lift_servo, rot_2d, world_base_action, wrap_angle
 
 LAYOUT = DUAL_ARM_ACTION
+
+
+@dataclass(frozen=True)
+class BucketTuning:
+    """The plan's numbers (m, rad, s, steps of 0.05 s)."""
+    dist: float = 0.6  # bucket axis ahead of the base while held (body box half length 0.15 + platform half diagonal 0.42)
+    grasp_height: float = 0.15  # lift height while grasping
+    lift_by: float = 0.2  # bucket bottom 0.2 m up: clears the 0.1 m platform top
+    pre_gap: float = 0.08  # pre-grasp clearance outside the wall
+    squeeze_depth: float = 0.06  # squeeze targets this far inside the wall (the finger pads reach ~2 cm past the tip point)
+    wide_lateral: float = 0.4  # hands first go this far out at the grasp height, then move inward
+    arm_gain: float = 6.0  # joint P gain (1/s)
+    arm_max: float = 2.0  # rad/s
+    max_base: float = 0.35  # m/s while carrying
+    fingers: float = -1.0  # closed: one contact point per hand, exactly on the press line
+    init_q: tuple[float, ...] = (0.0, 0.0, 0.0, -1.5, 0.0, 3.0, 0.78)
+    wide_clearance: float = 0.12  # the wide pose clears the bucket's outer wall by this
+    # Approach
+    approach_gain: float = 2.5
+    approach_speed: float = 0.4  # m/s
+    approach_yaw_gain: float = 4.0
+    approach_yaw_rate_max: float = 1.5  # rad/s
+    settled_tolerance: tuple[float, float, float] = (0.015, 0.02, 0.015)  # base xy, yaw, lift
+    wide_reached: tuple[float, float] = (0.08, 0.03)  # arm joints (rad), lift (m): the hands are out wide
+    pre_reached: float = 0.05  # arm joints (rad): the hands are at the pre-grasp pose
+    # Squeeze, Lift
+    arms_still: float = 0.05  # rad/s: the squeeze is done when no arm joint moves faster
+    min_empty_gap: float = 0.04  # the gap of hands that closed on nothing is at least this
+    empty_gap_margin: float = 0.015
+    # Carry, Lower
+    carry_gain: float = 2.0
+    carry_high_margin: float = 0.04  # the bucket counts as lifted within this of lift_by
+    carry_hold_back: float = 0.45  # not yet lifted: stay put while the bucket is this close to the platform
+    carry_yaw_gain: float = 2.5
+    carry_yaw_rate_max: float = 0.8
+    carry_yaw_tolerance: float = 0.05
+    carry_still: float = 0.05  # m/s: the base has stopped
+    lower_below_top: float = 0.015  # lower the lift until the bucket bottom is this far below the platform top
+    lower_gain: float = 2.0
+    lower_speed: float = 0.1  # m/s per axis while lowering
+    lower_lift_speed: float = 0.25
+    lower_stalled: tuple[float, int, int] = (0.01, 3, 3)  # lift speed below this for n steps, after m steps
+    lower_tolerance: float = 0.004
+    release_back_speed: float = -0.3  # normalized
+
+
+TUNING = BucketTuning()
 SIDES = ("right", "left")
 SIDE_SIGN = {"right": -1.0, "left": 1.0}
 
-DIST = 0.6  # bucket axis ahead of the base while held (body box half length 0.15 + platform half diagonal 0.42)
-GRASP_HEIGHT = 0.15  # lift height while grasping
-LIFT_BY = 0.2  # bucket bottom 0.2 m up: clears the 0.1 m platform top
-PRE_GAP = 0.08  # pre-grasp clearance outside the wall
-SQUEEZE_DEPTH = 0.06  # squeeze targets this far inside the wall (the finger pads reach ~2 cm past the tip point)
-WIDE_LATERAL = 0.4  # hands first go this far out at the grasp height, then move inward
-ARM_GAIN = 6.0  # joint P gain (1/s)
-ARM_MAX = 2.0  # rad/s
-MAX_BASE = 0.35  # m/s while carrying
-FINGERS = -1.0  # closed: one contact point per hand, exactly on the press line
-INIT_Q = np.array([0.0, 0.0, 0.0, -1.5, 0.0, 3.0, 0.78])
 
 
-def wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
+def arm_command(ctx, action: np.ndarray, side: str, q_target: np.ndarray) -> None:
+    joint_servo(LAYOUT, action, side, ctx.obs.arm_qpos(side), q_target, TUNING.arm_gain, TUNING.arm_max)
 
 
-def rot2(yaw: float) -> np.ndarray:
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s], [s, c]])
+def base_command(obs, action: np.ndarray, world_vel: np.ndarray, yaw_rate: float) -> None:
+    world_base_action(obs, LAYOUT, action, np.asarray(world_vel, dtype=np.float64), yaw_rate)
 
 
-def arm_command(q: np.ndarray, q_target: np.ndarray, gain: float = ARM_GAIN, vmax: float = ARM_MAX) -> np.ndarray:
-    return np.clip(gain * (np.asarray(q_target) - q), -vmax, vmax) / ARM_JOINT_SPEED
-
-
-def lift_command(h: float, h_target: float, vmax: float = 0.4, gain: float = 8.0) -> float:
-    return float(np.clip(gain * (h_target - h), -vmax, vmax) / HEIGHT_SPEED)
-
-
-def base_command(obs, world_vel: np.ndarray, yaw_rate: float) -> np.ndarray:
-    """World-frame base velocity (m/s) and yaw rate (rad/s) -> normalized ego-centric actions."""
-    ego = rot2(-obs.yaw) @ np.asarray(world_vel, dtype=np.float64)
-    return np.array([ego[0] / BASE_LINEAR_SPEED, ego[1] / BASE_LINEAR_SPEED, yaw_rate / BASE_YAW_RATE])
+def lift_command(obs, action: np.ndarray, target: float, max_speed: float = 0.4) -> None:
+    lift_servo(obs, LAYOUT, action, target, gain=8.0, max_speed=max_speed)
 
 
 def tips_base_frame(obs) -> dict:
     """Tip centres of both arms in the base frame (x forward, y left, z world height)."""
     out = {}
     for side in SIDES:
-        p = obs.tip_center(side)
-        out[side] = obs.to_base_frame(p[None])[0]
+        tip = obs.tip_center(side)
+        out[side] = obs.to_base_frame(tip[None])[0]
     return out
 
 
@@ -90,12 +123,12 @@ class BucketStep(SubTask):
             ctx.memory.setdefault("failed", f"{self.name}: {self.failure}")
         return out
 
-    def new_action(self, ctx, q_targets: Optional[dict] = None, fingers: float = FINGERS) -> np.ndarray:
-        a = ctx.zeros(fingers)
+    def new_action(self, ctx, q_targets: Optional[dict] = None, fingers: float = TUNING.fingers) -> np.ndarray:
+        action = ctx.zeros(fingers)
         if q_targets is not None:
             for side in SIDES:
-                a[LAYOUT.arm(side)] = arm_command(ctx.obs.arm_qpos(side), q_targets[side])
-        return a
+                arm_command(ctx, action, side, q_targets[side])
+        return action
 
 
 def perceive(ctx) -> None:
@@ -110,23 +143,23 @@ def perceive(ctx) -> None:
     mem["bucket"], mem["platform"] = bucket, platform
     mem["platform_xy"] = platform.center.copy()
     mem["platform_top"] = PLATFORM_TOP_Z
-    u = bucket.center - obs.base_xy
-    mem["approach_yaw"] = math.atan2(u[1], u[0])
+    toward = bucket.center - obs.base_xy
+    mem["approach_yaw"] = math.atan2(toward[1], toward[0])
     plan_arm_targets(mem, bucket)
 
 
 def plan_arm_targets(mem: dict, bucket) -> None:
     targets = {"wide": {}, "pre": {}, "grip": {}}
     errors = []
-    wide_y = max(WIDE_LATERAL, bucket.outer_half_width + 0.12)
+    wide_y = max(TUNING.wide_lateral, bucket.outer_half_width + TUNING.wide_clearance)
     for side in SIDES:
-        s = SIDE_SIGN[side]
-        wide = np.array([DIST, s * wide_y, bucket.grasp_z])
-        pre = np.array([DIST, s * (bucket.half_width + PRE_GAP), bucket.grasp_z])
-        grip = np.array([DIST, s * max(bucket.half_width - SQUEEZE_DEPTH, 0.04), bucket.grasp_z])
-        q_wide, pe0, _ = solve_press_ik(side, GRASP_HEIGHT, wide, INIT_Q, iters=80)
-        q_pre, pe, re = solve_press_ik(side, GRASP_HEIGHT, pre, q_wide, iters=50)
-        q_grip, pe2, re2 = solve_press_ik(side, GRASP_HEIGHT, grip, q_pre, iters=40)
+        sign = SIDE_SIGN[side]
+        wide = np.array([TUNING.dist, sign * wide_y, bucket.grasp_z])
+        pre = np.array([TUNING.dist, sign * (bucket.half_width + TUNING.pre_gap), bucket.grasp_z])
+        grip = np.array([TUNING.dist, sign * max(bucket.half_width - TUNING.squeeze_depth, TUNING.min_empty_gap), bucket.grasp_z])
+        q_wide, pe0, _ = solve_press_ik(side, TUNING.grasp_height, wide, TUNING.init_q, iters=80)
+        q_pre, pe, re = solve_press_ik(side, TUNING.grasp_height, pre, q_wide, iters=50)
+        q_grip, pe2, re2 = solve_press_ik(side, TUNING.grasp_height, grip, q_pre, iters=40)
         targets["wide"][side], targets["pre"][side], targets["grip"][side] = q_wide, q_pre, q_grip
         errors.append(max(pe0, pe, pe2))
     mem["q"] = targets
@@ -151,26 +184,29 @@ class Approach(BucketStep):
             self.failure = mem.get("perception_failed", "no bucket estimate")
             return None
         yaw_t = mem["approach_yaw"]
-        u = np.array([math.cos(yaw_t), math.sin(yaw_t)])
-        base_t = mem["bucket"].center - DIST * u
-        e = base_t - obs.base_xy
-        v = 2.5 * e
-        n = np.linalg.norm(v)
-        if n > 0.4:
-            v *= 0.4 / n
-        eyaw = wrap(yaw_t - obs.yaw)
+        toward = np.array([math.cos(yaw_t), math.sin(yaw_t)])
+        base_t = mem["bucket"].center - TUNING.dist * toward
+        error = base_t - obs.base_xy
+        velocity = TUNING.approach_gain * error
+        speed = np.linalg.norm(velocity)
+        if speed > TUNING.approach_speed:
+            velocity *= TUNING.approach_speed / speed
+        eyaw = wrap_angle(yaw_t - obs.yaw)
         stage = "pre" if self._wide_done else "wide"
-        a = self.new_action(ctx, mem["q"][stage])
-        a[:3] = base_command(obs, v, float(np.clip(4.0 * eyaw, -1.5, 1.5)))
-        a[LAYOUT.height] = lift_command(obs.height, GRASP_HEIGHT)
-        arm_err = max(np.max(np.abs(mem["q"][stage][s] - obs.arm_qpos(s))) for s in SIDES)
-        settled = (np.linalg.norm(e) < 0.015 and abs(eyaw) < 0.02 and abs(obs.height - GRASP_HEIGHT) < 0.015)
+        action = self.new_action(ctx, mem["q"][stage])
+        yaw_rate = float(np.clip(TUNING.approach_yaw_gain * eyaw, -TUNING.approach_yaw_rate_max, TUNING.approach_yaw_rate_max))
+        base_command(obs, action, velocity, yaw_rate)
+        lift_command(obs, action, TUNING.grasp_height)
+        arm_err = max(np.max(np.abs(mem["q"][stage][side] - obs.arm_qpos(side))) for side in SIDES)
+        lift_error = abs(obs.height - TUNING.grasp_height)
+        xy_tolerance, yaw_tolerance, lift_tolerance = TUNING.settled_tolerance
+        settled = np.linalg.norm(error) < xy_tolerance and abs(eyaw) < yaw_tolerance and lift_error < lift_tolerance
         if not self._wide_done:
-            if arm_err < 0.08 and abs(obs.height - GRASP_HEIGHT) < 0.03:
+            if arm_err < TUNING.wide_reached[0] and lift_error < TUNING.wide_reached[1]:
                 self._wide_done = True
-        elif (settled and arm_err < 0.05) or self.steps >= self.max_steps:
+        elif (settled and arm_err < TUNING.pre_reached) or self.steps >= self.max_steps:
             return None
-        return a
+        return action
 
 
 class Squeeze(BucketStep):
@@ -182,10 +218,10 @@ class Squeeze(BucketStep):
 
     def act(self, ctx):
         mem, obs = ctx.memory, ctx.obs
-        a = self.new_action(ctx, mem["q"]["grip"])
-        a[LAYOUT.height] = lift_command(obs.height, GRASP_HEIGHT)
-        qvel = np.concatenate([obs.agent[obs.layout.arm_qvel(s)] for s in SIDES])
-        if self.steps >= self.max_steps or (self.steps >= self.min_steps and np.max(np.abs(qvel)) < 0.05):
+        action = self.new_action(ctx, mem["q"]["grip"])
+        lift_command(obs, action, TUNING.grasp_height)
+        qvel = np.concatenate([obs.agent[obs.layout.arm_qvel(side)] for side in SIDES])
+        if self.steps >= self.max_steps or (self.steps >= self.min_steps and np.max(np.abs(qvel)) < TUNING.arms_still):
             tips = tips_base_frame(obs)
             gap = tips["left"][1] - tips["right"][1]
             mem["grip_gap"] = float(gap)
@@ -193,7 +229,7 @@ class Squeeze(BucketStep):
             mem["held_offset"] = np.array([c_base[0], 0.5 * (tips["left"][1] + tips["right"][1])])
             mem["grip_height"] = obs.height
             return None
-        return a
+        return action
 
 
 class LiftHold(BucketStep):
@@ -205,19 +241,19 @@ class LiftHold(BucketStep):
 
     def act(self, ctx):
         mem, obs = ctx.memory, ctx.obs
-        empty_gap = 2 * max(mem["bucket"].half_width - SQUEEZE_DEPTH, 0.04)
-        if mem["grip_gap"] < empty_gap + 0.015:
+        empty_gap = 2 * max(mem["bucket"].half_width - TUNING.squeeze_depth, TUNING.min_empty_gap)
+        if mem["grip_gap"] < empty_gap + TUNING.empty_gap_margin:
             self.failure = f"hands closed on nothing (gap {mem['grip_gap']:.3f} m)"
             return None
         if obs.height >= mem["grip_height"] + self.until or self.steps >= self.max_steps:
             return None
-        a = self.new_action(ctx, mem["q"]["grip"])
-        a[LAYOUT.height] = lift_command(obs.height, mem["grip_height"] + LIFT_BY)
-        return a
+        action = self.new_action(ctx, mem["q"]["grip"])
+        lift_command(obs, action, mem["grip_height"] + TUNING.lift_by)
+        return action
 
 
 def held_bucket_xy(obs, mem) -> np.ndarray:
-    return obs.base_xy + rot2(obs.yaw) @ mem["held_offset"]
+    return obs.base_xy + rot_2d(obs.yaw) @ mem["held_offset"]
 
 
 class Carry(BucketStep):
@@ -230,28 +266,30 @@ class Carry(BucketStep):
     def act(self, ctx):
         mem, obs = ctx.memory, ctx.obs
         target = mem["platform_xy"]
-        e = target - held_bucket_xy(obs, mem)
+        error = target - held_bucket_xy(obs, mem)
         to_p = target - obs.base_xy
         yaw_t = math.atan2(to_p[1], to_p[0])
-        eyaw = wrap(yaw_t - obs.yaw)
-        v = 2.0 * e
-        n = np.linalg.norm(v)
-        if n > MAX_BASE:
-            v *= MAX_BASE / n
+        eyaw = wrap_angle(yaw_t - obs.yaw)
+        velocity = TUNING.carry_gain * error
+        speed = np.linalg.norm(velocity)
+        if speed > TUNING.max_base:
+            velocity *= TUNING.max_base / speed
         # until the bucket is high enough, do not move toward the platform
-        high = obs.height >= mem["grip_height"] + LIFT_BY - 0.04
-        if not high and np.linalg.norm(e) < 0.45:
-            v *= 0.0
-        wr = float(np.clip(2.5 * eyaw, -0.8, 0.8))
-        a = self.new_action(ctx, mem["q"]["grip"])
-        a[:3] = base_command(obs, v, wr)
-        a[LAYOUT.height] = lift_command(obs.height, mem["grip_height"] + LIFT_BY)
-        speed = np.linalg.norm(obs.agent[obs.layout.base_velocity])
-        if (np.linalg.norm(e) < self.tol and abs(eyaw) < 0.05 and speed < 0.05 and high) or self.steps >= self.max_steps:
+        high = obs.height >= mem["grip_height"] + TUNING.lift_by - TUNING.carry_high_margin
+        if not high and np.linalg.norm(error) < TUNING.carry_hold_back:
+            velocity *= 0.0
+        yaw_rate = float(np.clip(TUNING.carry_yaw_gain * eyaw, -TUNING.carry_yaw_rate_max, TUNING.carry_yaw_rate_max))
+        action = self.new_action(ctx, mem["q"]["grip"])
+        base_command(obs, action, velocity, yaw_rate)
+        lift_command(obs, action, mem["grip_height"] + TUNING.lift_by)
+        base_speed = np.linalg.norm(obs.agent[obs.layout.base_velocity])
+        arrived = (np.linalg.norm(error) < self.tol and abs(eyaw) < TUNING.carry_yaw_tolerance
+                   and base_speed < TUNING.carry_still and high)
+        if arrived or self.steps >= self.max_steps:
             if self.steps >= self.max_steps:
-                mem["carry_timeout"] = float(np.linalg.norm(e))
+                mem["carry_timeout"] = float(np.linalg.norm(error))
             return None
-        return a
+        return action
 
 
 class Lower(BucketStep):
@@ -268,17 +306,18 @@ class Lower(BucketStep):
 
     def act(self, ctx):
         mem, obs = ctx.memory, ctx.obs
-        target_h = mem["grip_height"] + mem["platform_top"] - 0.015
-        e = mem["platform_xy"] - held_bucket_xy(obs, mem)
-        v = 2.0 * e
-        a = self.new_action(ctx, mem["q"]["grip"])
-        a[:3] = base_command(obs, np.clip(v, -0.1, 0.1), 0.0)
-        a[LAYOUT.height] = lift_command(obs.height, target_h, vmax=0.25)
-        hv = obs.agent[obs.layout.height_velocity]
-        self._stall = self._stall + 1 if (abs(hv) < 0.01 and self.steps > 3) else 0
-        if abs(obs.height - target_h) < 0.004 or self._stall >= 3 or self.steps >= self.max_steps:
+        target_h = mem["grip_height"] + mem["platform_top"] - TUNING.lower_below_top
+        error = mem["platform_xy"] - held_bucket_xy(obs, mem)
+        velocity = TUNING.lower_gain * error
+        action = self.new_action(ctx, mem["q"]["grip"])
+        base_command(obs, action, np.clip(velocity, -TUNING.lower_speed, TUNING.lower_speed), 0.0)
+        lift_command(obs, action, target_h, max_speed=TUNING.lower_lift_speed)
+        lift_speed = obs.agent[obs.layout.height_velocity]
+        still_below, still_steps, after_steps = TUNING.lower_stalled
+        self._stall = self._stall + 1 if (abs(lift_speed) < still_below and self.steps > after_steps) else 0
+        if abs(obs.height - target_h) < TUNING.lower_tolerance or self._stall >= still_steps or self.steps >= self.max_steps:
             return None
-        return a
+        return action
 
 
 class Release(BucketStep):
@@ -292,11 +331,11 @@ class Release(BucketStep):
         mem, obs = ctx.memory, ctx.obs
         if self.steps >= self.open_steps + self.back_steps:
             return None
-        a = self.new_action(ctx, mem["q"]["pre"])
-        a[LAYOUT.height] = lift_command(obs.height, obs.height)
+        action = self.new_action(ctx, mem["q"]["pre"])
+        lift_command(obs, action, obs.height)
         if self.steps >= self.open_steps:
-            a[LAYOUT.base_forward] = -0.3
-        return a
+            action[LAYOUT.base_forward] = TUNING.release_back_speed
+        return action
 
 
 class Idle(BucketStep):

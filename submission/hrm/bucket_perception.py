@@ -11,8 +11,9 @@ from typing import Optional
 
 import numpy as np
 
+from spec2021 import colour_marker
+
 from .. import kinematics as kin
-from ..kinematics import _CHAIN_TF, _FLANGE_TF, _SHOULDER_TF, TIP_Z, _rot_z
 
 # 2021 task conventions, used only as priors / plausibility bounds.
 PLATFORM_TOP_Z = 0.1
@@ -24,8 +25,8 @@ ARM_LIMITS = np.array([[-2.8973, 2.8973], [-1.7628, 1.7628], [-2.8973, 2.8973], 
 
 
 def cyan_mask(rgb: np.ndarray) -> np.ndarray:
-    rgb = np.asarray(rgb)
-    return (rgb[:, 0] < 0.35) & (rgb[:, 1] > 0.6) & (rgb[:, 2] > 0.6)
+    """The ball's colour (the task's "cyan_ball" colour marker in spec2021)."""
+    return colour_marker("MoveBucket", "cyan_ball").mask(rgb)
 
 
 @dataclass
@@ -174,30 +175,6 @@ def estimate_platform(xyz: np.ndarray, exclude_xy: Optional[np.ndarray] = None, 
 
 # ---------------------------------------------------------------- arm kinematics (base frame)
 
-def _chain(base_tf: np.ndarray, q: np.ndarray, side: str):
-    """Joint frames (7 x 4x4) and the hand frame."""
-    frames = []
-    m = base_tf @ _SHOULDER_TF[side]
-    for i in range(7):
-        if i > 0:
-            m = m @ _CHAIN_TF[i - 1]
-        frames.append(m)
-        m = m @ _rot_z(q[i])
-    return frames, m @ _FLANGE_TF
-
-
-def tip_and_jacobian(base_tf: np.ndarray, q: np.ndarray, side: str):
-    """Tip centre, hand rotation, and the 6x7 geometric Jacobian (tip velocity, hand angular velocity)."""
-    frames, hand = _chain(base_tf, q, side)
-    tip = hand[:3, 3] + hand[:3, 2] * TIP_Z
-    jac = np.zeros((6, 7))
-    for i, f in enumerate(frames):
-        z, o = f[:3, 2], f[:3, 3]
-        jac[:3, i] = np.cross(z, tip - o)
-        jac[3:, i] = z
-    return tip, hand[:3, :3], jac
-
-
 def press_rotation(side: str, roll_sign: float) -> np.ndarray:
     """Hand frame for pressing inward from the side: approach z across the base toward the middle,
     finger opening y along the base x axis (horizontal), hand thickness x vertical."""
@@ -216,7 +193,7 @@ def solve_ik(side: str, height: float, target: np.ndarray, rot: np.ndarray, q_in
     w = np.array([1, 1, 1, rot_weight, rot_weight, rot_weight])
     pe = re = np.inf
     for _ in range(iters):
-        tip, r, jac = tip_and_jacobian(base_tf, q, side)
+        tip, r, jac = kin.tip_and_jacobian(base_tf, q, side)
         e = np.concatenate([target - tip, kin.rotation_error(r, rot)])
         pe, re = float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:]))
         if pe < 1e-3 and re < 1e-2:

@@ -1,469 +1,493 @@
-"""HRM plans for OpenCabinetDrawer-v0 and OpenCabinetDoor-v0 (single right arm).
+"""HRM plans for OpenCabinetDrawer and OpenCabinetDoor (single right arm).
 
-Both plans share one grasp state machine (`CabinetGrasp`): estimate the front plane and the handle at step 0,
-drive the base so the handle sits at a comfortable reach of the right arm, Cartesian-servo the fingertips to a
-pre-grasp point in front of the handle (approach axis into the cabinet, fingers opening across the handle's
-thin direction), move in, close and verify. The drawer plan then backs the base away along the front normal
-while the arm holds its pose relative to the base; the door plan drives hand and base together along the arc
-about the estimated hinge, rotating with the leaf. Slips are detected from the link points and the finger
-opening, and the grasp is retried from the handle's new position.
+Both plans are the same grasp sequence followed by the task's opening motion:
+
+    Perceive -> [Backoff] -> Approach -> PreGrasp -> Insert -> Close -> PullDrawer | SwingDoor -> HoldStill
+
+Perceive freezes the front plane and the handle (and, for a door, the hinge); Approach drives the base so the
+handle sits at a comfortable reach of the right arm with the hand facing the front; PreGrasp servoes the
+fingertips to a point out along the front normal, Insert moves them in, Close squeezes and checks the grasp.
+A failed grasp or a slip is a transition back to Backoff (open, retreat along the approach axis, re-aim at the
+handle's new position, try at another depth); after `max_retries` the plan goes to HoldStill and records why.
+PullDrawer backs the base along the front normal with the hand fixed in the base frame; SwingDoor drives hand
+and base together along the arc about the estimated hinge, turning with the leaf.
 """
 from __future__ import annotations
 
 import math
-from typing import Optional
+from dataclasses import dataclass
+from typing import Callable, Optional
 
 import numpy as np
 
-from ..layout import SINGLE_ARM_ACTION, ActionLayout
+from spec2021 import SINGLE_ARM_ACTION
+
 from ..observation import Observation
 from . import cabinet_perception as cp
-from .core import Context, Plan, SubTask, cartesian_arm_action
+from .core import Context, Plan, SubTask
+from .motion import arm_servo, base_servo, hand_rotation_error, lift_servo, rot_2d, rot_z, signed_angle, world_to_ego
 
 SIDE = "right"
-# Comfortable fingertip-centre position in the base frame (z relative to the lift height), approach along +x.
-REACH = np.array([0.62, -0.78, 0.42])
-SHOULDER_Z = 0.42
-LIFT_RANGE = (0.0, 1.5)
-PRE_GRASP = 0.10  # pre-grasp distance out along the front normal
-# The finger pads span [tip, tip + PAD_LENGTH] along the approach axis (the agent's "tip" is their palm end).
-PAD_LENGTH = 0.0195
-RETRY_DEPTHS = (0.0, -0.006, 0.008, 0.0)  # extra insertion per grasp attempt
-FINGER_CLOSED = 0.002  # a finger qpos below this means it closed on nothing
 
 
-def wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
+@dataclass(frozen=True)
+class GraspTuning:
+    """The grasp sequence's numbers (m, rad, steps of 0.05 s)."""
+    reach: tuple[float, float, float] = (0.62, -0.78, 0.42)  # comfortable fingertip centre, base frame (z: above lift)
+    shoulder_z: float = 0.42
+    lift_range: tuple[float, float] = (0.0, 1.5)
+    pre_grasp: float = 0.10  # pre-grasp point out along the front normal
+    approach_extra: float = 0.04  # while the base drives, the hand waits this much farther out
+    approach_max_drop: float = 0.35  # how far below the shoulder the waiting hand may reach for a low handle
+    pad_length: float = 0.0195  # the finger pads span [tip, tip + pad_length] along the approach axis
+    knob_size: tuple[float, float] = (0.06, 1.4)  # a handle shorter than this and this squat is a knob
+    bar_radius: tuple[float, float] = (0.004, 0.015)  # a bar's radius from its thin extent, within these bounds
+    pad_clearance: float = 0.002
+    depth_range: tuple[float, float] = (-0.006, 0.008)  # grasp depth behind the handle's outer surface
+    retry_depths: tuple[float, ...] = (0.0, -0.006, 0.008, 0.0)  # extra insertion per grasp attempt
+    max_retries: int = 3
+    finger_closed: float = 0.002  # a finger qpos below this means the hand closed on nothing
+    slip_finger_fraction: float = 0.75  # while pulling: fingers below this fraction of finger_closed slipped
+    creep_speed: float = 0.4  # normalized forward speed while the handle is not yet visible
+    creep_steps: int = 30
+    approach_tolerance: tuple[float, float, float, float] = (0.02, 0.02, 0.02, 0.04)  # base xy, yaw, lift, arm
+    approach_steps: int = 70
+    pregrasp_tolerance: tuple[float, float] = (0.012, 0.08)  # position, orientation
+    pregrasp_steps: int = 35
+    insert_speed: float = 0.35  # m/s, fingertip
+    insert_tolerance: float = 0.006
+    insert_steps: int = 25
+    insert_settle: tuple[float, int, int] = (0.0015, 3, 4)  # stalled: moved < eps for n steps, after m steps
+    close_steps: int = 7
+    backoff_distance: float = 0.08
+    backoff_steps: tuple[int, int] = (3, 12)  # at least, at most
+    backoff_tolerance: float = 0.02
 
 
-def rot_z(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+@dataclass(frozen=True)
+class DrawerTuning:
+    pull_speed: float = 0.6  # normalized base speed
+    pull_ramp: tuple[float, float] = (0.15, 0.05)  # start speed, increase per step
+    slip_gap: float = 0.06  # hand moved this much more than the drawer front: the grasp slipped
+    stall_window: int = 6
+    stall_progress: float = 0.008  # less opening than this over the window: at the limit
+    stall_min_opening: float = 0.08
+    min_steps: int = 10
+    max_steps: int = 90
 
 
-def base_command(obs: Observation, layout: ActionLayout, a: np.ndarray, target_xy, target_yaw: float,
-                 gain: float = 3.0, yaw_gain: float = 3.0, max_cmd: float = 1.0, ff_xy=None) -> tuple[float, float]:
-    """Add a P command (ego frame) steering the base to (target_xy, target_yaw); returns (xy error, yaw error)."""
-    e = np.asarray(target_xy, dtype=np.float64) - obs.base_xy
-    c, s = math.cos(obs.yaw), math.sin(obs.yaw)
-    v = gain * e
-    if ff_xy is not None:
-        v = v + np.asarray(ff_xy)
-    ex, ey = c * v[0] + s * v[1], -s * v[0] + c * v[1]
-    a[layout.base_forward] = np.clip(ex / 0.5, -max_cmd, max_cmd)
-    a[layout.base_left] = np.clip(ey / 0.5, -max_cmd, max_cmd)
-    eyaw = wrap(target_yaw - obs.yaw)
-    a[layout.base_yaw] = np.clip(yaw_gain * eyaw / 3.14, -1.0, 1.0)
-    return float(np.linalg.norm(e)), float(eyaw)
+@dataclass(frozen=True)
+class DoorTuning:
+    lead: float = 0.15  # rad ahead of the measured angle
+    max_lead_distance: float = 0.09  # m along the arc
+    slow_from: float = 1.2  # rad: the limit (1.4-2.0 rad) is near, lead less
+    slow_lead_factor: float = 0.6
+    goal: float = 2.05  # rad: beyond any upper limit; the swing ends when the door stalls at its limit
+    goal_margin: float = 0.02
+    slip_radius: float = 0.08  # the tip left the hinge circle by this much: the grasp slipped
+    stall_window: int = 8
+    stall_progress: float = 0.02
+    stall_min_angle: float = 1.2
+    min_steps: int = 12
+    max_steps: int = 130
+    base_gain: float = 4.0
+    plausible_angle: tuple[float, float] = (-0.2, 2.2)  # a measured leaf angle outside this is not trusted
+    regrasp_match: float = 0.08  # a re-seen handle this close to the predicted one replaces it
 
 
-def lift_command(obs: Observation, layout: ActionLayout, a: np.ndarray, target: float, gain: float = 4.0) -> float:
-    e = target - obs.height
-    a[layout.height] = np.clip(gain * e / 0.5, -1.0, 1.0)
-    return float(e)
-
-
-def arm_to(obs: Observation, layout: ActionLayout, a: np.ndarray, target, rot=None, max_speed: float = 0.5) -> float:
-    arm, err = cartesian_arm_action(obs, layout, SIDE, np.asarray(target, dtype=np.float64), rot, max_speed=max_speed)
-    a[layout.arm(SIDE)] = arm
-    return err
-
-
-def rot_error(obs: Observation, rot: np.ndarray) -> float:
-    r = rot @ obs.hand_pose(SIDE)[:3, :3].T
-    return float(math.acos(max(-1.0, min(1.0, (np.trace(r) - 1) / 2))))
-
-
-def door_link_points(obs: Observation) -> np.ndarray:
-    m = obs.mask("target_link") & ~obs.mask("handle")
-    return obs.xyz[m]
+GRASP = GraspTuning()
+DRAWER = DrawerTuning()
+DOOR = DoorTuning()
 
 
 # ----------------------------------------------------------------------------------------- perception
 
 
-def perceive(obs: Observation, memory: dict) -> bool:
+def door_link_points(obs: Observation) -> np.ndarray:
+    return obs.xyz[obs.mask("target_link") & ~obs.mask("handle")]
+
+
+def grasp_depth(est: cp.HandleEstimate, tuning: GraspTuning = GRASP) -> float:
+    """Tip depth behind the handle's outer surface that centres the pads on the bar (thin extent = its thickness)."""
+    thin, long = min(est.extent_t, est.extent_z), max(est.extent_t, est.extent_z)
+    knob_length, knob_aspect = tuning.knob_size
+    if long < knob_length and long < knob_aspect * thin:  # a knob: its cap thickness is unseen from the front, pinch its rim
+        return 0.0
+    radius = float(np.clip(thin / 2, *tuning.bar_radius))
+    return float(np.clip(radius - tuning.pad_length / 2 + tuning.pad_clearance, *tuning.depth_range))
+
+
+def set_base_target(memory: dict, grasp: np.ndarray, tuning: GraspTuning = GRASP) -> None:
+    """Where the base stands (and the lift height) to have the grasp point at the comfortable reach."""
+    memory["base_xy"] = grasp[:2] - (rot_z(memory["yaw_t"]) @ np.asarray(tuning.reach))[:2]
+    memory["lift"] = float(np.clip(grasp[2] - tuning.shoulder_z, *tuning.lift_range))
+
+
+def perceive(obs: Observation, memory: dict, tuning: GraspTuning = GRASP) -> bool:
     """Freeze the front normal, handle and grasp geometry. False when the handle is not visible."""
     handle = obs.points("handle")
-    link = obs.points("target_link")
     if len(handle) < 3:
         return False
-    n = cp.front_normal(door_link_points(obs), handle, obs.base_xy)
-    est = cp.estimate_handle(handle, n)
-    t = cp.lateral_axis(n)
-    opening_axis = t if est.vertical else cp.UP
-    grasp = est.center - grasp_depth(est) * n
-    yaw_t = math.atan2(-n[1], -n[0])
+    normal = cp.front_normal(door_link_points(obs), handle, obs.base_xy)
+    est = cp.estimate_handle(handle, normal)
+    lateral = cp.lateral_axis(normal)
+    opening_axis = lateral if est.vertical else cp.UP
+    grasp = est.center - grasp_depth(est, tuning) * normal
+    yaw_t = math.atan2(-normal[1], -normal[0])
     hand_ref = rot_z(yaw_t - obs.yaw) @ obs.hand_pose(SIDE)[:3, :3]  # the current hand turned to face the front
-    memory.update(n=n, t=t, handle=est, grasp=grasp, yaw_t=yaw_t,
-                  rot=cp.grasp_rotation(n, opening_axis, reference=hand_ref),
-                  front0=cp.front_depth(door_link_points(obs), None, n), link_n0=len(link))
-    set_base_target(memory, grasp)
+    memory.update(normal=normal, lateral=lateral, handle=est, grasp=grasp, yaw_t=yaw_t,
+                  rot=cp.grasp_rotation(normal, opening_axis, reference=hand_ref))
+    set_base_target(memory, grasp, tuning)
     return True
 
 
-def grasp_depth(est: cp.HandleEstimate) -> float:
-    """Tip depth behind the handle's outer surface that centres the pads on the bar (thin extent = its thickness)."""
-    thin, long = min(est.extent_t, est.extent_z), max(est.extent_t, est.extent_z)
-    if long < 0.06 and long < 1.4 * thin:  # a knob: its cap thickness is unseen from the front, pinch its rim
-        return 0.0
-    radius = float(np.clip(thin / 2, 0.004, 0.015))
-    return float(np.clip(radius - PAD_LENGTH / 2 + 0.002, -0.006, 0.008))
+def reaim_at_handle(ctx: Context, tuning: GraspTuning = GRASP) -> None:
+    """After a back-off: the handle where it is seen now (the drawer may have moved), same front normal."""
+    obs, memory = ctx.obs, ctx.memory
+    handle = obs.points("handle")
+    if len(handle) >= 3:
+        est = cp.estimate_handle(handle, memory["normal"])
+        memory["handle"] = est
+        memory["grasp"] = est.center - grasp_depth(est, tuning) * memory["normal"]
+    set_base_target(memory, memory["grasp"], tuning)
 
 
-def set_base_target(memory: dict, grasp: np.ndarray, back: float = 0.0) -> None:
-    yaw_t = memory["yaw_t"]
-    r = rot_z(yaw_t)
-    memory["base_xy"] = grasp[:2] - (r @ REACH)[:2] + back * memory["n"][:2]
-    memory["lift"] = float(np.clip(grasp[2] - SHOULDER_Z, *LIFT_RANGE))
+def estimate_door_geometry(ctx: Context) -> None:
+    """Hinge edge and swing direction from the leaf at rest, and the rest geometry the re-aim rotates."""
+    memory = ctx.memory
+    door = cp.estimate_door(door_link_points(ctx.obs), memory["handle"].center, memory["normal"])
+    memory["door"] = door
+    hinge_to_edge = -door.hinge_sign * memory["lateral"][:2]  # hinge -> free edge at rest
+    # opening swings the free edge toward +n: the sign of the rotation about +z
+    cross = hinge_to_edge[0] * memory["normal"][1] - hinge_to_edge[1] * memory["normal"][0]
+    memory["door_sign"] = 1.0 if cross > 0 else -1.0
+    memory["theta_grasp"] = 0.0
+    memory.update(normal0=memory["normal"].copy(), rot0=memory["rot"].copy(), yaw0=memory["yaw_t"], grasp0=memory["grasp"].copy())
 
 
-# ------------------------------------------------------------------------------------- grasp machine
+def reaim_at_door_handle(ctx: Context, tuning: GraspTuning = GRASP, door_tuning: DoorTuning = DOOR) -> None:
+    """Re-aim at the handle of the partly open leaf: rotate the rest geometry about the hinge."""
+    obs, memory = ctx.obs, ctx.memory
+    door, sign = memory["door"], memory["door_sign"]
+    theta = cp.door_angle(door_link_points(obs), None, door, memory["normal0"])
+    low, high = door_tuning.plausible_angle
+    if theta is None or not (low < theta < high):
+        theta = memory.get("theta_pull", 0.0)
+    theta = max(theta, 0.0)
+    turn = rot_z(sign * theta)
+    hinge = np.r_[door.hinge, 0.0]
+    memory["normal"] = turn @ memory["normal0"]
+    memory["lateral"] = cp.lateral_axis(memory["normal"])
+    memory["rot"] = turn @ memory["rot0"]
+    memory["yaw_t"] = memory["yaw0"] + sign * theta
+    memory["grasp"] = hinge + turn @ (memory["grasp0"] - hinge)
+    memory["grasp"][2] = memory["grasp0"][2]
+    memory["theta_grasp"] = theta
+    handle = obs.points("handle")
+    if len(handle) >= 3:
+        est = cp.estimate_handle(handle, memory["normal"])
+        candidate = est.center - grasp_depth(est, tuning) * memory["normal"]
+        if np.linalg.norm(candidate - memory["grasp"]) < door_tuning.regrasp_match:
+            memory["grasp"] = candidate
+    set_base_target(memory, memory["grasp"], tuning)
 
 
-class CabinetGrasp(SubTask):
-    """Perceive, approach, grasp (with retries), then `pull` (task-specific), then hold still."""
+# ------------------------------------------------------------------------------------------ grasp steps
 
-    MAX_RETRIES = 3
 
-    def __init__(self, name: Optional[str] = None):
+def grasp_point(memory: dict) -> np.ndarray:
+    return memory["grasp"] - memory.get("extra_depth", 0.0) * memory["normal"]
+
+
+def hold_base_and_lift(ctx: Context, action: np.ndarray) -> tuple[float, float, float]:
+    """Keep the base at its grasp stance and the lift at the grasp height; returns their errors."""
+    obs, memory = ctx.obs, ctx.memory
+    xy_error, yaw_error = base_servo(obs, ctx.layout, action, memory["base_xy"], memory["yaw_t"])
+    return xy_error, yaw_error, lift_servo(obs, ctx.layout, action, memory["lift"])
+
+
+def retry_grasp(ctx: Context, task: SubTask, why: str, tuning: GraspTuning = GRASP) -> np.ndarray:
+    """Open and go back to Backoff for another attempt at another depth, or give up after max_retries."""
+    memory = ctx.memory
+    memory["retries"] = memory.get("retries", 0) + 1
+    if memory["retries"] > tuning.max_retries:
+        task.failure = f"gave up after {tuning.max_retries} retries ({why})"
+        ctx.goto("HoldStill", task.failure)
+    else:
+        memory["extra_depth"] = tuning.retry_depths[min(memory["retries"], len(tuning.retry_depths) - 1)]
+        ctx.goto("Backoff", f"retry {memory['retries']}: {why}")
+    return ctx.zeros(1.0)
+
+
+class GraspStep(SubTask):
+    def __init__(self, tuning: GraspTuning = GRASP, name: Optional[str] = None):
         super().__init__(name)
-        self.reset()
+        self.tuning = tuning
+
+
+class Perceive(GraspStep):
+    """Freeze the grasp geometry once the handle is in view; creep forward until it is."""
+
+    def __init__(self, tuning: GraspTuning = GRASP, then: Optional[Callable[[Context], None]] = None):
+        super().__init__(tuning)
+        self.then = then
+
+    def act(self, ctx):
+        if perceive(ctx.obs, ctx.memory, self.tuning):
+            if self.then is not None:
+                self.then(ctx)
+            return None
+        if self.steps >= self.tuning.creep_steps:
+            self.failure = "no handle points visible"
+            ctx.goto("HoldStill", self.failure)
+            return None
+        action = ctx.zeros(1.0)
+        action[ctx.layout.base_forward] = self.tuning.creep_speed
+        return action
+
+
+class Backoff(GraspStep):
+    """Only after a failed attempt: open, pull the hand back along its approach axis, then re-aim."""
+
+    def __init__(self, tuning: GraspTuning = GRASP, reaim: Callable[[Context], None] = reaim_at_handle):
+        super().__init__(tuning)
+        self.reaim = reaim
 
     def reset(self):
         super().reset()
-        self.phase = "perceive"
-        self.phase_steps = 0
-        self.retries = 0
-        self.extra_depth = 0.0
-        self.hold_target = None
-        self.pull_state: dict = {}
-        self._prev_tip = None
-        self._still = 0
-        self.finger_hold = -1.0
+        self.target = None
 
-    def goto(self, phase: str) -> None:
-        self.phase, self.phase_steps = phase, 0
-        self._still = 0
-        self._prev_tip = None
+    def act(self, ctx):
+        if not ctx.memory.get("retries"):
+            return None  # the first attempt needs no back-off
+        obs = ctx.obs
+        if self.target is None:
+            hand = obs.hand_pose(SIDE)
+            self.target = (obs.tip_center(SIDE) - self.tuning.backoff_distance * hand[:3, 2], hand[:3, :3].copy())
+        action = ctx.zeros(1.0)
+        error = arm_servo(obs, ctx.layout, action, SIDE, *self.target)
+        least, most = self.tuning.backoff_steps
+        if self.steps >= least and (error < self.tuning.backoff_tolerance or self.steps >= most):
+            self.reaim(ctx)
+            return self.finish_after(action)
+        return action
 
-    # -- helpers
-    def _settled_tip(self, obs: Observation, eps: float = 0.0015, n: int = 3) -> bool:
+
+class Approach(GraspStep):
+    """Base to the grasp stance, lift to the grasp height, the hand waiting out in front of the handle."""
+
+    def act(self, ctx):
+        obs, memory, tuning = ctx.obs, ctx.memory, self.tuning
+        action = ctx.zeros(1.0)
+        xy_error, yaw_error, lift_error = hold_base_and_lift(ctx, action)
+        waiting = np.asarray(tuning.reach) - np.array([tuning.pre_grasp + tuning.approach_extra, 0.0, 0.0])
+        world = obs.base_transform()[:3, :3] @ waiting
+        drop = float(np.clip(memory["grasp"][2] - (memory["lift"] + tuning.shoulder_z), -tuning.approach_max_drop, 0.0))
+        target = np.r_[obs.base_xy + world[:2], obs.height + tuning.shoulder_z + drop]
+        arm_error = arm_servo(obs, ctx.layout, action, SIDE, target, rot_z(obs.yaw - memory["yaw_t"]) @ memory["rot"])
+        errors = (xy_error, abs(yaw_error), abs(lift_error), arm_error)
+        if all(value < tol for value, tol in zip(errors, tuning.approach_tolerance)) or self.steps > tuning.approach_steps:
+            return self.finish_after(action)
+        return action
+
+
+class PreGrasp(GraspStep):
+    """Fingertips to the pre-grasp point out along the front normal, hand in the grasp orientation."""
+
+    def act(self, ctx):
+        memory, tuning = ctx.memory, self.tuning
+        action = ctx.zeros(1.0)
+        hold_base_and_lift(ctx, action)
+        error = arm_servo(ctx.obs, ctx.layout, action, SIDE, grasp_point(memory) + tuning.pre_grasp * memory["normal"], memory["rot"])
+        position_tol, rotation_tol = tuning.pregrasp_tolerance
+        aligned = error < position_tol and hand_rotation_error(ctx.obs, SIDE, memory["rot"]) < rotation_tol
+        if aligned or self.steps >= tuning.pregrasp_steps:
+            return self.finish_after(action)
+        return action
+
+
+class Insert(GraspStep):
+    """Move in to the grasp point; stop there, or where the fingertips stall against the front."""
+
+    def reset(self):
+        super().reset()
+        self.previous_tip = None
+        self.still_steps = 0
+
+    def tip_settled(self, obs: Observation) -> bool:
+        eps, steps, _ = self.tuning.insert_settle
         tip = obs.tip_center(SIDE)
-        if self._prev_tip is not None and np.linalg.norm(tip - self._prev_tip) < eps:
-            self._still += 1
-        else:
-            self._still = 0
-        self._prev_tip = tip
-        return self._still >= n
+        moved = self.previous_tip is None or np.linalg.norm(tip - self.previous_tip) >= eps
+        self.still_steps = 0 if moved else self.still_steps + 1
+        self.previous_tip = tip
+        return self.still_steps >= steps
 
-    def grasp_point(self, m: dict) -> np.ndarray:
-        return m["grasp"] - self.extra_depth * m["n"]
-
-    def act(self, ctx: Context):
-        obs, m, L = ctx.obs, ctx.memory, ctx.layout
-        a = L.zeros(1.0)
-        self.phase_steps += 1
-        m["phase"] = self.phase
-        if self.phase == "perceive":
-            if perceive(obs, m):
-                self.after_perceive(ctx)
-                self.goto("approach")
-            else:  # handle not seen: creep forward
-                if self.phase_steps > 30:
-                    self.failure = "no handle points visible"
-                    return None
-                a[L.base_forward] = 0.4
-                return a
-        if self.phase == "approach":
-            exy, eyaw = base_command(obs, L, a, m["base_xy"], m["yaw_t"])
-            elift = lift_command(obs, L, a, m["lift"])
-            rel = REACH - np.array([PRE_GRASP + 0.04, 0.0, 0.0])
-            world = obs.base_transform()[:3, :3] @ rel
-            dz = float(np.clip(m["grasp"][2] - (m["lift"] + SHOULDER_Z), -0.35, 0.0))
-            target = np.r_[obs.base_xy + world[:2], obs.height + SHOULDER_Z + dz]
-            earm = arm_to(obs, L, a, target, rot_z(obs.yaw - m["yaw_t"]) @ m["rot"])
-            if (exy < 0.02 and abs(eyaw) < 0.02 and abs(elift) < 0.02 and earm < 0.04) or self.phase_steps > 70:
-                self.goto("pregrasp")
-            return a
-        if self.phase == "pregrasp":
-            base_command(obs, L, a, m["base_xy"], m["yaw_t"])
-            lift_command(obs, L, a, m["lift"])
-            target = self.grasp_point(m) + PRE_GRASP * m["n"]
-            err = arm_to(obs, L, a, target, m["rot"])
-            if (err < 0.012 and rot_error(obs, m["rot"]) < 0.08) or self.phase_steps > 35:
-                self.goto("insert")
-            return a
-        if self.phase == "insert":
-            base_command(obs, L, a, m["base_xy"], m["yaw_t"])
-            lift_command(obs, L, a, m["lift"])
-            err = arm_to(obs, L, a, self.grasp_point(m), m["rot"], max_speed=0.35)
-            stalled = self.phase_steps > 4 and self._settled_tip(obs)
-            if err < 0.006 or stalled or self.phase_steps > 25:
-                self.hold_target = obs.tip_center(SIDE)
-                self.goto("close")
-            return a
-        if self.phase == "close":
-            a[L.fingers(SIDE)] = -1.0
-            base_command(obs, L, a, m["base_xy"], m["yaw_t"])
-            lift_command(obs, L, a, m["lift"])
-            arm_to(obs, L, a, self.hold_target, m["rot"])
-            if self.phase_steps >= 7:
-                fq = obs.finger_qpos(SIDE)
-                if np.min(fq) < FINGER_CLOSED:
-                    return self.retry(ctx, "closed on nothing")
-                self.pull_state = {}
-                self.goto("pull")
-            return a
-        if self.phase == "pull":
-            out = self.pull(ctx, a)
-            if out is None:
-                self.goto("hold")
-            else:
-                return out
-        if self.phase == "release":
-            out = self.release(ctx, a)
-            if out is not None:
-                return out
-            self.goto("hold")
-        if self.phase == "hold":
-            return L.zeros(self.finger_hold)
-        return a
-
-    def after_perceive(self, ctx: Context) -> None:
-        pass
+    def act(self, ctx):
+        obs, memory, tuning = ctx.obs, ctx.memory, self.tuning
+        action = ctx.zeros(1.0)
+        hold_base_and_lift(ctx, action)
+        error = arm_servo(obs, ctx.layout, action, SIDE, grasp_point(memory), memory["rot"], max_speed=tuning.insert_speed)
+        stalled = self.steps >= tuning.insert_settle[2] and self.tip_settled(obs)
+        if error < tuning.insert_tolerance or stalled or self.steps >= tuning.insert_steps:
+            memory["hold_target"] = obs.tip_center(SIDE)
+            return self.finish_after(action)
+        return action
 
 
-    def retry(self, ctx: Context, why: str):
-        """Open, go back to the pre-grasp of the (re-estimated) handle and try again."""
-        self.retries += 1
-        ctx.log.append(f"retry {self.retries}: {why}")
-        if self.retries > self.MAX_RETRIES:
-            self.failure = f"gave up after {self.MAX_RETRIES} retries ({why})"
-            self.goto("hold")
-            return ctx.layout.zeros(1.0)
-        self.on_retry(ctx, why)
-        self.goto("backoff")
-        return self.backoff_action(ctx)
+class Close(GraspStep):
+    """Squeeze in place; a hand that closed on nothing is a retry."""
 
-    def on_retry(self, ctx: Context, why: str) -> None:
-        self.extra_depth = RETRY_DEPTHS[min(self.retries, len(RETRY_DEPTHS) - 1)]
-
-    def backoff_action(self, ctx):
-        a = ctx.layout.zeros(1.0)
-        return a
-
-    # task-specific
-    def pull(self, ctx: Context, a: np.ndarray):
-        raise NotImplementedError
-
-    def release(self, ctx: Context, a: np.ndarray):
-        return None
+    def act(self, ctx):
+        memory = ctx.memory
+        action = ctx.zeros(1.0)
+        action[ctx.layout.fingers(SIDE)] = -1.0
+        hold_base_and_lift(ctx, action)
+        arm_servo(ctx.obs, ctx.layout, action, SIDE, memory["hold_target"], memory["rot"])
+        if self.steps + 1 >= self.tuning.close_steps:
+            if np.min(ctx.obs.finger_qpos(SIDE)) < self.tuning.finger_closed:
+                return retry_grasp(ctx, self, "closed on nothing", self.tuning)
+            return self.finish_after(action)
+        return action
 
 
-class GraspMachine(CabinetGrasp):
-    """Adds the back-off phase (open, retreat along the normal) used by retries."""
-
-    def act(self, ctx: Context):
-        if self.phase == "backoff":
-            obs, m, L = ctx.obs, ctx.memory, ctx.layout
-            self.phase_steps += 1
-            m["phase"] = self.phase
-            a = L.zeros(1.0)
-            if "backoff_target" not in self.pull_state:
-                hand = obs.hand_pose(SIDE)
-                self.pull_state["backoff_target"] = obs.tip_center(SIDE) - 0.08 * hand[:3, 2]
-                self.pull_state["backoff_rot"] = hand[:3, :3].copy()
-            base_command(obs, L, a, obs.base_xy, obs.yaw)
-            a[L.base_forward], a[L.base_left], a[L.base_yaw] = 0.0, 0.0, 0.0
-            err = arm_to(obs, L, a, self.pull_state["backoff_target"], self.pull_state["backoff_rot"])
-            if self.phase_steps >= 4 and (err < 0.02 or self.phase_steps > 12):
-                self.reperceive(ctx)
-                self.goto("approach")
-            return a
-        return super().act(ctx)
-
-    def reperceive(self, ctx: Context) -> None:
-        obs, m = ctx.obs, ctx.memory
-        handle = obs.points("handle")
-        if len(handle) >= 3:
-            est = cp.estimate_handle(handle, m["n"])
-            m["handle"] = est
-            m["grasp"] = est.center - grasp_depth(est) * m["n"]
-        set_base_target(m, m["grasp"])
+def slipped(obs: Observation, tuning: GraspTuning = GRASP) -> bool:
+    return bool(np.min(obs.finger_qpos(SIDE)) < tuning.finger_closed * tuning.slip_finger_fraction)
 
 
 # ------------------------------------------------------------------------------------------- drawer
 
 
-class DrawerOpen(GraspMachine):
-    PULL_SPEED = 0.6  # normalized base speed while pulling
+class OpeningMotion(SubTask):
+    """The motion that opens the part once it is grasped: `start` holds what it froze at its first step,
+    `history` the measured opening of every step (to detect the part stopping at its limit)."""
 
-    def pull(self, ctx: Context, a: np.ndarray):
-        obs, m, L = ctx.obs, ctx.memory, ctx.layout
-        st = self.pull_state
-        n = m["n"]
-        a[L.fingers(SIDE)] = -1.0
+    def __init__(self, tuning, grasp: GraspTuning = GRASP):
+        super().__init__()
+        self.tuning, self.grasp = tuning, grasp
+
+    def reset(self):
+        super().reset()
+        self.start: dict = {}
+        self.history: list[float] = []
+
+
+class PullDrawer(OpeningMotion):
+    """Back the base away along the front normal, the hand fixed in the base frame, until the drawer stops."""
+
+    def __init__(self, tuning: DrawerTuning = DRAWER, grasp: GraspTuning = GRASP):
+        super().__init__(tuning, grasp)
+
+    def begin(self, obs: Observation, memory: dict) -> None:
         base_tf = obs.base_transform()
-        if "tip_b" not in st:
-            st["tip_b"] = base_tf[:3, :3].T @ (obs.tip_center(SIDE) - base_tf[:3, 3])
-            st["rot_b"] = base_tf[:3, :3].T @ m["rot"]
-            st["tip0"] = obs.tip_center(SIDE)
-            st["front0"] = cp.front_depth(door_link_points(obs), None, n) or 0.0
-            st["hist"] = []
-            st["line_xy"] = obs.base_xy.copy()
-        k = self.phase_steps
-        speed = min(self.PULL_SPEED, 0.15 + 0.05 * k)
-        # keep the base on the pull line through its start, facing the front
-        line = st["line_xy"]
-        off = obs.base_xy - line
-        lateral = off - (off @ n[:2]) * n[:2]
-        base_command(obs, L, a, obs.base_xy - lateral, m["yaw_t"])
-        c, s = math.cos(obs.yaw), math.sin(obs.yaw)
-        # backward along n (ego-frame), plus the lateral correction already in a
-        v = speed * 0.5 * n[:2]
-        a[L.base_forward] += (c * v[0] + s * v[1]) / 0.5
-        a[L.base_left] += (-s * v[0] + c * v[1]) / 0.5
-        target = base_tf[:3, :3] @ st["tip_b"] + base_tf[:3, 3]
-        arm_to(obs, L, a, target, base_tf[:3, :3] @ st["rot_b"])
-        front = cp.front_depth(door_link_points(obs), None, n)
-        opening = (front - st["front0"]) if front is not None else None
-        tip_disp = float((obs.tip_center(SIDE) - st["tip0"]) @ n)
-        st["hist"].append(opening if opening is not None else tip_disp)
-        m["opening"] = st["hist"][-1]
-        fq = obs.finger_qpos(SIDE)
-        if np.min(fq) < FINGER_CLOSED * 0.75 or (opening is not None and tip_disp - opening > 0.06):
-            if opening is not None and opening > 0.0:
-                m["grasp"] = m["grasp"] + opening * n
-            return self.retry(ctx, "slipped while pulling")
-        h = st["hist"]
-        if k > 10 and len(h) > 6 and h[-1] - h[-7] < 0.008 and h[-1] > 0.08:
-            return None  # the drawer stopped: at its limit
-        if k > 90:
-            return None
-        return np.clip(a, -1, 1)
+        self.start = {"tip_b": base_tf[:3, :3].T @ (obs.tip_center(SIDE) - base_tf[:3, 3]),
+                      "rot_b": base_tf[:3, :3].T @ memory["rot"], "tip": obs.tip_center(SIDE),
+                      "front": cp.front_depth(door_link_points(obs), None, memory["normal"]) or 0.0,
+                      "line_xy": obs.base_xy.copy()}
 
+    def act(self, ctx):
+        obs, memory, layout, tuning = ctx.obs, ctx.memory, ctx.layout, self.tuning
+        normal = memory["normal"]
+        action = ctx.zeros(1.0)
+        action[layout.fingers(SIDE)] = -1.0
+        if not self.start:
+            self.begin(obs, memory)
+        start = self.start
+        step = self.steps + 1
+        speed = min(tuning.pull_speed, tuning.pull_ramp[0] + tuning.pull_ramp[1] * step)
+        # keep the base on the pull line through its start, facing the front, and back it away along n
+        offset = obs.base_xy - start["line_xy"]
+        lateral = offset - (offset @ normal[:2]) * normal[:2]
+        base_servo(obs, layout, action, obs.base_xy - lateral, memory["yaw_t"])
+        forward, left = world_to_ego(speed * 0.5 * normal[:2], obs.yaw)
+        action[layout.base_forward] += forward / 0.5
+        action[layout.base_left] += left / 0.5
+        base_tf = obs.base_transform()
+        arm_servo(obs, layout, action, SIDE, base_tf[:3, :3] @ start["tip_b"] + base_tf[:3, 3], base_tf[:3, :3] @ start["rot_b"])
+        front = cp.front_depth(door_link_points(obs), None, normal)
+        opening = (front - start["front"]) if front is not None else None
+        hand_travel = float((obs.tip_center(SIDE) - start["tip"]) @ normal)
+        self.history.append(opening if opening is not None else hand_travel)
+        memory["opening"] = self.history[-1]
+        if slipped(obs, self.grasp) or (opening is not None and hand_travel - opening > tuning.slip_gap):
+            if opening is not None and opening > 0.0:
+                memory["grasp"] = memory["grasp"] + opening * normal
+            return retry_grasp(ctx, self, "slipped while pulling", self.grasp)
+        history, window = self.history, tuning.stall_window
+        at_limit = (step > tuning.min_steps and len(history) > window and history[-1] - history[-1 - window] < tuning.stall_progress
+                    and history[-1] > tuning.stall_min_opening)
+        if at_limit or step > tuning.max_steps:
+            return None
+        return np.clip(action, -1, 1)
 
 
 # --------------------------------------------------------------------------------------------- door
 
 
-def signed_angle(a: np.ndarray, b: np.ndarray) -> float:
-    """Angle from 2-D vector a to b (counter-clockwise positive)."""
-    return math.atan2(a[0] * b[1] - a[1] * b[0], a[0] * b[0] + a[1] * b[1])
+class SwingDoor(OpeningMotion):
+    """Drive hand and base together along the arc about the hinge, turning with the leaf."""
 
+    def __init__(self, tuning: DoorTuning = DOOR, grasp: GraspTuning = GRASP):
+        super().__init__(tuning, grasp)
 
-def rot2(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s], [s, c]])
-
-
-class DoorOpen(GraspMachine):
-    """Grasp the handle, then drive hand and base together along the arc about the hinge."""
-
-    LEAD = 0.15  # rad ahead of the measured angle
-    MAX_LEAD_DIST = 0.09  # m along the arc
-    SLOW_FROM = 1.2
-    GOAL = 2.05  # rad: beyond any upper limit; the pull ends when the door stalls at its limit
-
-    def after_perceive(self, ctx):
-        m = ctx.memory
-        door = cp.estimate_door(door_link_points(ctx.obs), m["handle"].center, m["n"])
-        m["door"] = door
-        u = -door.hinge_sign * m["t"][:2]  # hinge -> free edge at rest
-        # opening swings u toward +n: the sign of the rotation about +z
-        m["door_sign"] = 1.0 if (u[0] * m["n"][1] - u[1] * m["n"][0]) > 0 else -1.0
-        m["theta_grasp"] = 0.0
-        self.after_perceive_rest(m)
-
-    def pull(self, ctx: Context, a: np.ndarray):
-        obs, m, L = ctx.obs, ctx.memory, ctx.layout
-        st = self.pull_state
-        door, sgn = m["door"], m["door_sign"]
+    def act(self, ctx):
+        obs, memory, layout, tuning = ctx.obs, ctx.memory, ctx.layout, self.tuning
+        door, sign = memory["door"], memory["door_sign"]
         hinge = door.hinge
-        a[L.fingers(SIDE)] = -1.0
+        action = ctx.zeros(1.0)
+        action[layout.fingers(SIDE)] = -1.0
         tip = obs.tip_center(SIDE)
-        if "rel0" not in st:
-            st["rel0"] = tip[:2] - hinge
-            st["z"] = tip[2]
-            st["rot0"] = m["rot"]
-            st["yaw0"] = m["yaw_t"]
-            st["theta0"] = m["theta_grasp"]
-            st["hist"] = []
-        rel0 = st["rel0"]
-        r0 = float(np.linalg.norm(rel0))
-        rel = tip[:2] - hinge
-        r = float(np.linalg.norm(rel))
-        dtheta = sgn * signed_angle(rel0, rel)  # opening since the grasp
-        theta = st["theta0"] + dtheta
-        st["hist"].append(theta)
-        m["opening"] = theta
-        lead = min(self.LEAD, self.MAX_LEAD_DIST / max(r0, 0.1))
-        if theta > self.SLOW_FROM:  # the limit (1.4-2.0 rad) is near: do not slam into it
-            lead *= 0.6
-        d_cmd = min(dtheta + lead, self.GOAL - st["theta0"])
-        rz = rot2(sgn * d_cmd)
-        radius = 0.5 * (r0 + r)
-        target_xy = hinge + rz @ rel0 * (radius / max(r0, 1e-6))
-        target = np.r_[target_xy, st["z"]]
-        rot = rot_z(sgn * d_cmd) @ st["rot0"]
-        yaw_b = st["yaw0"] + sgn * d_cmd
-        base_xy = target_xy - (rot_z(yaw_b) @ REACH)[:2]
-        base_command(obs, L, a, base_xy, yaw_b, gain=4.0, yaw_gain=4.0)
-        lift_command(obs, L, a, m["lift"])
-        arm_to(obs, L, a, target, rot)
-        # slip: fingers shut, or the tip far off the circle
-        fq = obs.finger_qpos(SIDE)
-        if np.min(fq) < FINGER_CLOSED * 0.75 or abs(r - r0) > 0.08:
-            if theta > self.SLOW_FROM:  # torn off at (or near) the limit: let go and stay still
-                self.finger_hold = 1.0
+        if not self.start:
+            self.start = {"rel": tip[:2] - hinge, "z": tip[2], "rot": memory["rot"], "yaw": memory["yaw_t"],
+                          "theta": memory["theta_grasp"]}
+        start = self.start
+        radius0 = float(np.linalg.norm(start["rel"]))
+        radius = float(np.linalg.norm(tip[:2] - hinge))
+        swung = sign * signed_angle(start["rel"], tip[:2] - hinge)  # opening since the grasp
+        theta = start["theta"] + swung
+        self.history.append(theta)
+        memory["opening"] = theta
+        lead = min(tuning.lead, tuning.max_lead_distance / max(radius0, 0.1))
+        if theta > tuning.slow_from:  # the limit is near: do not slam into it
+            lead *= tuning.slow_lead_factor
+        command = min(swung + lead, tuning.goal - start["theta"])
+        target_xy = hinge + rot_2d(sign * command) @ start["rel"] * (0.5 * (radius0 + radius) / max(radius0, 1e-6))
+        base_yaw = start["yaw"] + sign * command
+        base_xy = target_xy - (rot_z(base_yaw) @ np.asarray(self.grasp.reach))[:2]
+        base_servo(obs, layout, action, base_xy, base_yaw, gain=tuning.base_gain, yaw_gain=tuning.base_gain)
+        lift_servo(obs, layout, action, memory["lift"])
+        arm_servo(obs, layout, action, SIDE, np.r_[target_xy, start["z"]], rot_z(sign * command) @ start["rot"])
+        if slipped(obs, self.grasp) or abs(radius - radius0) > tuning.slip_radius:
+            if theta > tuning.slow_from:  # torn off at (or near) the limit: let go and stay still
+                memory["finger_hold"] = 1.0
                 return None
-            return self.retry(ctx, "slipped while pulling")
-        h = st["hist"]
-        k = self.phase_steps
-        m["theta_pull"] = theta
-        if theta >= self.GOAL - 0.02:
+            return retry_grasp(ctx, self, "slipped while pulling", self.grasp)
+        memory["theta_pull"] = theta
+        history, window = self.history, tuning.stall_window
+        step = self.steps + 1
+        stalled = (step > tuning.min_steps and len(history) > window and history[-1] - history[-1 - window] < tuning.stall_progress
+                   and theta > tuning.stall_min_angle)
+        if theta >= tuning.goal - tuning.goal_margin or stalled or step > tuning.max_steps:
             return None
-        if k > 12 and len(h) > 8 and h[-1] - h[-9] < 0.02 and theta > 1.2:
-            return None  # stalled at the limit
-        if k > 130:
-            return None
-        return np.clip(a, -1, 1)
+        return np.clip(action, -1, 1)
 
 
+class HoldStill(SubTask):
+    """Keep still until the episode ends (fingers closed on the handle, or open after letting go)."""
 
-    def after_perceive_rest(self, m: dict) -> None:
-        m.update(n0=m["n"].copy(), rot0=m["rot"].copy(), yaw0=m["yaw_t"], grasp0=m["grasp"].copy())
+    def act(self, ctx):
+        return ctx.zeros(ctx.memory.get("finger_hold", -1.0))
 
-    def reperceive(self, ctx: Context) -> None:
-        """Re-aim at the handle of the partly open leaf: rotate the rest geometry about the hinge."""
-        obs, m = ctx.obs, ctx.memory
-        door, sgn = m["door"], m["door_sign"]
-        theta = cp.door_angle(door_link_points(obs), None, door, m["n0"])
-        if theta is None or not (-0.2 < theta < 2.2):
-            theta = m.get("theta_pull", 0.0)
-        theta = max(theta, 0.0)
-        r3 = rot_z(sgn * theta)
-        hinge3 = np.r_[door.hinge, 0.0]
-        m["n"] = r3 @ m["n0"]
-        m["t"] = cp.lateral_axis(m["n"])
-        m["rot"] = r3 @ m["rot0"]
-        m["yaw_t"] = m["yaw0"] + sgn * theta
-        m["grasp"] = hinge3 + r3 @ (m["grasp0"] - hinge3)
-        m["grasp"][2] = m["grasp0"][2]
-        m["theta_grasp"] = theta
-        handle = obs.points("handle")
-        if len(handle) >= 3:
-            est = cp.estimate_handle(handle, m["n"])
-            cand = est.center - grasp_depth(est) * m["n"]
-            if np.linalg.norm(cand - m["grasp"]) < 0.08:
-                m["grasp"] = cand
-        set_base_target(m, m["grasp"])
+
+def grasp_steps(then: Optional[Callable[[Context], None]] = None, reaim: Callable[[Context], None] = reaim_at_handle,
+                tuning: GraspTuning = GRASP) -> list[SubTask]:
+    return [Perceive(tuning, then), Backoff(tuning, reaim), Approach(tuning), PreGrasp(tuning), Insert(tuning),
+            Close(tuning)]
 
 
 def make_drawer_plan() -> Plan:
-    return Plan([DrawerOpen("drawer")], SINGLE_ARM_ACTION, idle_fingers=-1.0)
+    return Plan(grasp_steps() + [PullDrawer(), HoldStill()], SINGLE_ARM_ACTION, idle_fingers=-1.0)
 
 
 def make_door_plan() -> Plan:
-    return Plan([DoorOpen("door")], SINGLE_ARM_ACTION, idle_fingers=-1.0)
+    return Plan(grasp_steps(estimate_door_geometry, reaim_at_door_handle) + [SwingDoor(), HoldStill()],
+                SINGLE_ARM_ACTION, idle_fingers=-1.0)

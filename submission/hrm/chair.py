@@ -16,40 +16,87 @@ Strategy (all estimates from the observation):
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
 
-from ..layout import BASE_LINEAR_SPEED, BASE_YAW_RATE, DUAL_ARM_ACTION, HEIGHT_SPEED, MAX_EPISODE_STEPS
+from spec2021 import DUAL_ARM_ACTION, MAX_EPISODE_STEPS
+
 from . import chair_perception as cp
-from .core import Call, Context, Plan, SubTask, cartesian_arm_action
+from .core import Call, Context, Plan, SubTask
+from .motion import cartesian_arm_action, ego_base_action, lift_servo, unit_2d, world_base_action, wrap_angle
 
 LAYOUT = DUAL_ARM_ACTION
-FINGERS = -1.0  # closed fingers make a compact pushing pad
-HAND_X = 0.55  # fingertip centre ahead of the base centre (m)
-HAND_Y = 0.17  # half spacing of the two hands
-HAND_Z_REL = 0.30  # fingertip height above the lift height (the shoulder is at +0.42)
-LIFT_HIGH = 0.9  # hands at ~1.2 m: above every chair
-PUSH_BELOW_SEAT = 0.045  # push this far below the cushion top
-MAX_LIFT = 1.6
-ORBIT_ANGLE = 0.35  # rad: beyond this the robot goes round the chair before approaching
-STANDOFF_MARGIN = 0.10
-MAX_PUSH_SPEED = 0.5  # m/s; the chair stops within ~3 cm when the robot stops (measured)
-STOP_DIST = 0.035  # stop pushing when the chair centre is this close to the target
-SUCCESS_MARGIN = 0.09  # after settling, retry if farther than this
-LAST_PUSH_STEP = MAX_EPISODE_STEPS - 22  # stop pushing so the chair is static before step 200
-MAX_RETRIES = 2
-PERCEIVE_EVERY = 3  # far from the target, process the cloud every 3rd step (decision time)
-FRESH_NEAR = 0.3  # closer than this to the target, every step
 
 
-def wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
+@dataclass(frozen=True)
+class ChairTuning:
+    """The plan's numbers (m, rad, s, steps of 0.05 s)."""
+    fingers: float = -1.0  # closed fingers make a compact pushing pad
+    hand_x: float = 0.55  # fingertip centre ahead of the base centre (m)
+    hand_y: float = 0.17  # half spacing of the two hands
+    hand_z_rel: float = 0.30  # fingertip height above the lift height (the shoulder is at +0.42)
+    lift_high: float = 0.9  # hands at ~1.2 m: above every chair
+    push_below_seat: float = 0.045  # push this far below the cushion top
+    max_lift: float = 1.6
+    orbit_angle: float = 0.35  # rad: beyond this the robot goes round the chair before approaching
+    standoff_margin: float = 0.10
+    max_push_speed: float = 0.5  # m/s; the chair stops within ~3 cm when the robot stops (measured)
+    stop_dist: float = 0.035  # stop pushing when the chair centre is this close to the target
+    success_margin: float = 0.09  # after settling, retry if farther than this
+    max_retries: int = 2
+    perceive_every: int = 3  # far from the target, process the cloud every 3rd step (decision time)
+    fresh_near: float = 0.3  # closer than this to the target, every step
+    # the target
+    good_target_points: int = 150  # a view with this many red points is good enough: stop refining the fit
+    min_target_points: int = 10
+    target_band: float = 0.03  # red points are searched below the target's top + this
+    chair_history: int = 12  # chair estimates kept (to tell whether it still moves)
+    # Approach
+    unseen_steps: int = 20  # no chair in view for this long: give up
+    unseen_back_off: float = -0.1  # m/s, backwards to see more
+    min_back_extent: float = 0.25  # the chair reaches at least this far toward the robot
+    min_chair_radius: float = 0.3
+    chair_radius_percentile: float = 99.0
+    high_margin: float = 0.15  # the hands count as high within this of lift_high
+    orbit_clearance_high: float = 0.45  # orbit radius beyond the chair with the hands high
+    orbit_clearance_low: float = 0.2  # ... with the hands low: beyond the hands' reach
+    orbit_speed: float = 0.45  # m/s, tangential
+    orbit_gain: float = 1.0  # tangential speed per rad of the angle still to go, per m of radius
+    radial_gain: float = 2.0
+    radial_speed: float = 0.3
+    low_orbit_factor: float = 0.5  # hands low: orbit slower
+    orbit_radius_tolerance: float = 0.05
+    yaw_gain: float = 3.0
+    yaw_rate_max: float = 1.5  # rad/s
+    approach_gain: float = 2.5
+    approach_speed: float = 0.4  # m/s
+    ready_tolerance: tuple[float, float, float, float] = (0.06, 0.08, 0.03, 0.04)  # waypoint, yaw, lift, arm
+    hands_behind_margin: float = 0.02
+    # Push
+    push_skip_after: int = 10  # pushing longer than this, the cloud may be skipped far from the target
+    lost_steps: int = 8
+    push_yaw_gain: float = 2.0
+    push_yaw_rate_max: float = 0.8
+    lateral_gain: float = 1.5  # keeps the chair centred between the hands
+    speed_gain: float = 3.0  # m/s per m of distance to the target
+    speed_offset: float = 0.02
+    min_push_speed: float = 0.05
+    align_yaw: float = 0.6  # push at full speed only when heading and lateral offset are within these
+    align_lateral: float = 0.3
+    lateral_speed_max: float = 0.25
+    # Release, Settle
+    release_still_steps: int = 2
+    release_back_speed: float = -0.12
+    moving_lag: int = 3  # the chair still moves: farther than moving_distance from its estimate this many steps ago
+    moving_distance: float = 0.012
+    retry_time_needed: int = 40  # steps before the last push step that a retry needs
+    last_push_margin: int = 22  # stop pushing this many steps before the end, so the chair is static at step 200
 
 
-def unit(v: np.ndarray) -> np.ndarray:
-    n = float(np.linalg.norm(v))
-    return v / n if n > 1e-9 else np.array([1.0, 0.0])
+TUNING = ChairTuning()
+LAST_PUSH_STEP = MAX_EPISODE_STEPS - TUNING.last_push_margin
 
 
 # ---------------------------------------------------------------- perception (per step, cached on the context)
@@ -66,15 +113,15 @@ def _scene(ctx: Context):
 def update_target(ctx: Context) -> None:
     """Fit the red sphere; keep the fit from the view with the most red points (the target is static)."""
     mem = ctx.memory
-    if mem.get("target_n", 0) < 150:  # a good view: stop refining
+    if mem.get("target_n", 0) < TUNING.good_target_points:
         xyz, rgb = _scene(ctx)
-        low = np.flatnonzero(xyz[:, 2] < cp.TARGET_RADIUS + 0.03)
+        low = np.flatnonzero(xyz[:, 2] < cp.TARGET_RADIUS + TUNING.target_band)
         red = low[cp.red_mask(rgb[low])]
-        n = len(red)
-        if n >= 10 and n > mem.get("target_n", 0):
-            c = cp.fit_target(xyz[red])
-            if c is not None:
-                mem["target"], mem["target_n"] = c, n
+        red_count = len(red)
+        if red_count >= TUNING.min_target_points and red_count > mem.get("target_n", 0):
+            center = cp.fit_target(xyz[red])
+            if center is not None:
+                mem["target"], mem["target_n"] = center, red_count
                 mem.pop("target_fallback", None)
     if "target" not in mem:
         mem["target"], mem["target_n"] = np.zeros(2), 0  # 2021 convention as a fallback
@@ -93,8 +140,8 @@ def perceive(ctx: Context, may_skip: bool = False, moves_with_base: bool = False
     obs = ctx.obs
     last = mem.get("chair")
     if (may_skip and last is not None and mem.get("chair_now") is not None
-            and ctx.step - mem.get("chair_fresh_step", -99) < PERCEIVE_EVERY
-            and np.linalg.norm(mem["target"] - last.center) > FRESH_NEAR):
+            and ctx.step - mem.get("chair_fresh_step", -99) < TUNING.perceive_every
+            and np.linalg.norm(mem["target"] - last.center) > TUNING.fresh_near):
         shift = obs.base_xy - mem["chair_base_xy"] if moves_with_base else np.zeros(2)
         est = cp.ChairEstimate(center=mem["chair_fresh_center"] + shift, seat_z=last.seat_z,
                                seat_points=last.seat_points, points=last.points, source=last.source)
@@ -111,7 +158,7 @@ def perceive(ctx: Context, may_skip: bool = False, moves_with_base: bool = False
         mem["chair_fresh_step"], mem["chair_fresh_center"], mem["chair_base_xy"] = ctx.step, est.center.copy(), obs.base_xy.copy()
         hist = mem.setdefault("chair_hist", [])
         hist.append((ctx.step, est.center.copy()))
-        del hist[:-12]
+        del hist[:-TUNING.chair_history]
     else:
         mem["lost"] = mem.get("lost", 0) + 1
     return est
@@ -119,26 +166,16 @@ def perceive(ctx: Context, may_skip: bool = False, moves_with_base: bool = False
 
 # ---------------------------------------------------------------- action helpers
 
-def base_action(ctx: Context, v_world: np.ndarray, yaw_rate: float, a: np.ndarray) -> None:
-    """World-frame linear velocity (m/s) and yaw rate (rad/s) into the ego-centric normalized base dims."""
-    c, s = math.cos(ctx.obs.yaw), math.sin(ctx.obs.yaw)
-    fwd = c * v_world[0] + s * v_world[1]
-    left = -s * v_world[0] + c * v_world[1]
-    a[LAYOUT.base_forward] = np.clip(fwd / BASE_LINEAR_SPEED, -1, 1)
-    a[LAYOUT.base_left] = np.clip(left / BASE_LINEAR_SPEED, -1, 1)
-    a[LAYOUT.base_yaw] = np.clip(yaw_rate / BASE_YAW_RATE, -1, 1)
+def base_action(ctx: Context, v_world: np.ndarray, yaw_rate: float, action: np.ndarray) -> None:
+    world_base_action(ctx.obs, LAYOUT, action, v_world, yaw_rate)
 
 
-def ego_action(fwd: float, left: float, yaw_rate: float, a: np.ndarray) -> None:
-    a[LAYOUT.base_forward] = np.clip(fwd / BASE_LINEAR_SPEED, -1, 1)
-    a[LAYOUT.base_left] = np.clip(left / BASE_LINEAR_SPEED, -1, 1)
-    a[LAYOUT.base_yaw] = np.clip(yaw_rate / BASE_YAW_RATE, -1, 1)
+def ego_action(fwd: float, left: float, yaw_rate: float, action: np.ndarray) -> None:
+    ego_base_action(LAYOUT, action, fwd, left, yaw_rate)
 
 
-def lift_action(ctx: Context, target: float, a: np.ndarray, gain: float = 5.0) -> float:
-    err = float(np.clip(target, 0.0, MAX_LIFT)) - ctx.obs.height
-    a[LAYOUT.height] = np.clip(gain * err / HEIGHT_SPEED, -1, 1)
-    return err
+def lift_action(ctx: Context, target: float, action: np.ndarray, gain: float = 5.0) -> float:
+    return lift_servo(ctx.obs, LAYOUT, action, target, gain=gain, lift_range=(0.0, TUNING.max_lift))
 
 
 def hand_targets(ctx: Context) -> dict:
@@ -147,34 +184,38 @@ def hand_targets(ctx: Context) -> dict:
     Only the position is servoed (an orientation target drives the Panda wrist to its limits in this pose).
     """
     obs = ctx.obs
-    c, s = math.cos(obs.yaw), math.sin(obs.yaw)
-    z = obs.height + HAND_Z_REL
+    cos_yaw, sin_yaw = math.cos(obs.yaw), math.sin(obs.yaw)
+    height = obs.height + TUNING.hand_z_rel
     out = {}
     for side, sy in (("right", -1.0), ("left", 1.0)):
-        x, y = HAND_X, sy * HAND_Y
-        out[side] = np.array([obs.base_xy[0] + c * x - s * y, obs.base_xy[1] + s * x + c * y, z])
+        ahead, aside = TUNING.hand_x, sy * TUNING.hand_y
+        out[side] = np.array([obs.base_xy[0] + cos_yaw * ahead - sin_yaw * aside, obs.base_xy[1] + sin_yaw * ahead + cos_yaw * aside, height])
     return out
 
 
-def arm_action(ctx: Context, a: np.ndarray) -> float:
+def arm_action(ctx: Context, action: np.ndarray) -> float:
     """Servo both hands to the pushing pose; returns the larger fingertip position error."""
     errs = []
     for side, pos in hand_targets(ctx).items():
         qdot, err = cartesian_arm_action(ctx.obs, LAYOUT, side, pos, None, max_speed=0.8, gain=6.0)
-        a[LAYOUT.arm(side)] = qdot
+        action[LAYOUT.arm(side)] = qdot
         errs.append(err)
-    a[LAYOUT.finger_dims] = FINGERS
+    action[LAYOUT.finger_dims] = TUNING.fingers
     return max(errs)
 
 
 def hold_action(ctx: Context) -> np.ndarray:
-    a = ctx.zeros(FINGERS)
-    arm_action(ctx, a)
-    return a
+    action = ctx.zeros(TUNING.fingers)
+    arm_action(ctx, action)
+    return action
+
+
+def turn_rate(yaw_error: float) -> float:
+    return float(np.clip(TUNING.yaw_gain * yaw_error, -TUNING.yaw_rate_max, TUNING.yaw_rate_max))
 
 
 def push_lift(seat_z: float) -> float:
-    return float(np.clip(seat_z - PUSH_BELOW_SEAT - HAND_Z_REL, 0.0, MAX_LIFT))
+    return float(np.clip(seat_z - TUNING.push_below_seat - TUNING.hand_z_rel, 0.0, TUNING.max_lift))
 
 
 # ---------------------------------------------------------------- sub-tasks
@@ -190,65 +231,66 @@ class Approach(SubTask):
         perceive(ctx, may_skip=True)
         chair = ctx.memory.get("chair")
         if chair is None:
-            if self.steps > 20:
+            if self.steps > TUNING.unseen_steps:
                 self.failure = "chair not seen"
                 return None
-            a = hold_action(ctx)
-            lift_action(ctx, LIFT_HIGH, a)
-            ego_action(-0.1, 0.0, 0.0, a)  # back off a little to see it
-            return a
+            action = hold_action(ctx)
+            lift_action(ctx, TUNING.lift_high, action)
+            ego_action(TUNING.unseen_back_off, 0.0, 0.0, action)  # back off a little to see it
+            return action
         obs = ctx.obs
-        P, C, T = obs.base_xy, chair.center, ctx.memory["target"]
-        u = unit(T - C)
+        base_xy, chair_xy, target_xy = obs.base_xy, chair.center, ctx.memory["target"]
+        toward_target = unit_2d(target_xy - chair_xy)
         pts_xy = chair.points[:, :2]
-        r_back = max(cp.extent_along(pts_xy, C, -u), 0.25)
-        r_max = max(float(np.percentile(np.linalg.norm(pts_xy - C, axis=1), 99)), 0.3)
-        standoff = r_back + HAND_X + STANDOFF_MARGIN
-        W = C - u * standoff
-        rel = P - C
+        r_back = max(cp.extent_along(pts_xy, chair_xy, -toward_target), TUNING.min_back_extent)
+        radii = np.linalg.norm(pts_xy - chair_xy, axis=1)
+        r_max = max(float(np.percentile(radii, TUNING.chair_radius_percentile)), TUNING.min_chair_radius)
+        standoff = r_back + TUNING.hand_x + TUNING.standoff_margin
+        waypoint = chair_xy - toward_target * standoff
+        rel = base_xy - chair_xy
         rho = float(np.linalg.norm(rel))
         phi = math.atan2(rel[1], rel[0])
-        phi_w = math.atan2(-u[1], -u[0])
-        dphi = wrap(phi_w - phi)
-        a = ctx.zeros(FINGERS)
-        arm_err = arm_action(ctx, a)
-        heading = math.atan2(C[1] - P[1], C[0] - P[0])
-        e_yaw = wrap(heading - obs.yaw)
-        if abs(dphi) > ORBIT_ANGLE:
+        phi_w = math.atan2(-toward_target[1], -toward_target[0])
+        dphi = wrap_angle(phi_w - phi)
+        action = ctx.zeros(TUNING.fingers)
+        arm_err = arm_action(ctx, action)
+        heading = math.atan2(chair_xy[1] - base_xy[1], chair_xy[0] - base_xy[0])
+        e_yaw = wrap_angle(heading - obs.yaw)
+        if abs(dphi) > TUNING.orbit_angle:
             # orbit at a safe radius; with the hands high only the body has to clear the chair
-            high = obs.height > LIFT_HIGH - 0.15
-            rho_t = r_max + (0.45 if high else HAND_X + 0.2)
-            radial = unit(rel)
+            high = obs.height > TUNING.lift_high - TUNING.high_margin
+            rho_t = r_max + (TUNING.orbit_clearance_high if high else TUNING.hand_x + TUNING.orbit_clearance_low)
+            radial = unit_2d(rel)
             tangent = np.array([-radial[1], radial[0]]) * math.copysign(1.0, dphi)
-            v_t = min(0.45, 1.0 * abs(dphi) * rho)
-            v_r = float(np.clip(2.0 * (rho_t - rho), -0.3, 0.3))
-            v = tangent * (v_t if high else 0.5 * v_t) + radial * v_r
+            v_t = min(TUNING.orbit_speed, TUNING.orbit_gain * abs(dphi) * rho)
+            v_r = float(np.clip(TUNING.radial_gain * (rho_t - rho), -TUNING.radial_speed, TUNING.radial_speed))
+            velocity = tangent * (v_t if high else TUNING.low_orbit_factor * v_t) + radial * v_r
             if not high:
-                v = radial * max(v_r, 0.0) + tangent * (v_t if rho > rho_t - 0.05 else 0.0)
-            base_action(ctx, v, float(np.clip(3.0 * e_yaw, -1.5, 1.5)), a)
-            lift_action(ctx, LIFT_HIGH, a)
+                velocity = radial * max(v_r, 0.0) + tangent * (v_t if rho > rho_t - TUNING.orbit_radius_tolerance else 0.0)
+            base_action(ctx, velocity, turn_rate(e_yaw), action)
+            lift_action(ctx, TUNING.lift_high, action)
         else:
-            d = W - P
-            v = 2.5 * d
-            n = float(np.linalg.norm(v))
-            if n > 0.4:
-                v *= 0.4 / n
-            base_action(ctx, v, float(np.clip(3.0 * e_yaw, -1.5, 1.5)), a)
-            h_target = push_lift(chair.seat_z) if self._hands_behind(ctx, u, C, r_back) else LIFT_HIGH
-            lift_err = lift_action(ctx, h_target, a)
-            ready = (np.linalg.norm(d) < 0.06 and abs(e_yaw) < 0.08 and abs(lift_err) < 0.03 and arm_err < 0.04)
-            if ready:
+            to_waypoint = waypoint - base_xy
+            velocity = TUNING.approach_gain * to_waypoint
+            norm = float(np.linalg.norm(velocity))
+            if norm > TUNING.approach_speed:
+                velocity *= TUNING.approach_speed / norm
+            base_action(ctx, velocity, turn_rate(e_yaw), action)
+            h_target = push_lift(chair.seat_z) if self._hands_behind(ctx, toward_target, chair_xy, r_back) else TUNING.lift_high
+            lift_err = lift_action(ctx, h_target, action)
+            errors = (float(np.linalg.norm(to_waypoint)), abs(e_yaw), abs(lift_err), arm_err)
+            if all(error < tolerance for error, tolerance in zip(errors, TUNING.ready_tolerance)):
                 return None
         if self.steps >= self.max_steps:
             return None  # push from where it is
-        return a
+        return action
 
     @staticmethod
-    def _hands_behind(ctx, u, C, r_back) -> bool:
+    def _hands_behind(ctx, toward_target, chair_xy, r_back) -> bool:
         """Both fingertip centres are behind the chair's farthest point toward the robot (safe to lower)."""
         for side in ("right", "left"):
             tip = ctx.obs.tip_center(side)
-            if (tip[:2] - C) @ (-u) < r_back + 0.02:
+            if (tip[:2] - chair_xy) @ (-toward_target) < r_back + TUNING.hands_behind_margin:
                 return False
         return True
 
@@ -261,59 +303,59 @@ class Push(SubTask):
         self.max_steps = max_steps
 
     def act(self, ctx):
-        est = perceive(ctx, may_skip=self.steps > 10, moves_with_base=True)
+        est = perceive(ctx, may_skip=self.steps > TUNING.push_skip_after, moves_with_base=True)
         if ctx.step >= LAST_PUSH_STEP or self.steps >= self.max_steps:
             return None
         if est is None:
-            if ctx.memory.get("lost", 0) > 8:
+            if ctx.memory.get("lost", 0) > TUNING.lost_steps:
                 self.failure = "chair lost while pushing"
                 return None
-            a = hold_action(ctx)
-            return a
+            action = hold_action(ctx)
+            return action
         obs = ctx.obs
-        C, T = est.center, ctx.memory["target"]
-        d = float(np.linalg.norm(T - C))
-        if d < STOP_DIST:
+        chair_xy, target_xy = est.center, ctx.memory["target"]
+        distance = float(np.linalg.norm(target_xy - chair_xy))
+        if distance < TUNING.stop_dist:
             return None
-        u = unit(T - C)
-        e_yaw = wrap(math.atan2(u[1], u[0]) - obs.yaw)
-        rel = obs.to_base_frame(np.array([C[0], C[1], 0.0]))
+        toward_target = unit_2d(target_xy - chair_xy)
+        e_yaw = wrap_angle(math.atan2(toward_target[1], toward_target[0]) - obs.yaw)
+        rel = obs.to_base_frame(np.array([chair_xy[0], chair_xy[1], 0.0]))
         cx, cy = float(rel[0]), float(rel[1])
-        a = ctx.zeros(FINGERS)
-        arm_action(ctx, a)
-        lift_action(ctx, push_lift(est.seat_z), a)
-        w = float(np.clip(2.0 * e_yaw, -0.8, 0.8))
-        left = 1.5 * cy - w * cx
-        speed = float(np.clip(3.0 * (d - 0.02), 0.05, MAX_PUSH_SPEED))
-        align = max(0.0, 1.0 - abs(e_yaw) / 0.6) * max(0.0, 1.0 - abs(cy) / 0.3)
+        action = ctx.zeros(TUNING.fingers)
+        arm_action(ctx, action)
+        lift_action(ctx, push_lift(est.seat_z), action)
+        yaw_rate = float(np.clip(TUNING.push_yaw_gain * e_yaw, -TUNING.push_yaw_rate_max, TUNING.push_yaw_rate_max))
+        left = TUNING.lateral_gain * cy - yaw_rate * cx
+        speed = float(np.clip(TUNING.speed_gain * (distance - TUNING.speed_offset), TUNING.min_push_speed, TUNING.max_push_speed))
+        align = max(0.0, 1.0 - abs(e_yaw) / TUNING.align_yaw) * max(0.0, 1.0 - abs(cy) / TUNING.align_lateral)
         fwd = speed * align
         # keep the hand pair at the seat: do not run far ahead of the chair's near side
-        ego_action(fwd, float(np.clip(left, -0.25, 0.25)), w, a)
-        return a
+        ego_action(fwd, float(np.clip(left, -TUNING.lateral_speed_max, TUNING.lateral_speed_max)), yaw_rate, action)
+        return action
 
 
 class Release(SubTask):
     """Stop, then back off a few centimetres so the hands leave the chair."""
 
-    def __init__(self, n: int = 8):
+    def __init__(self, steps: int = 8):
         super().__init__("Release")
-        self.n = n
+        self.total_steps = steps
 
     def act(self, ctx):
         perceive(ctx)
-        if self.steps >= self.n:
+        if self.steps >= self.total_steps:
             return None
-        a = hold_action(ctx)
-        ego_action(0.0 if self.steps < 2 else -0.12, 0.0, 0.0, a)
-        return a
+        action = hold_action(ctx)
+        ego_action(0.0 if self.steps < TUNING.release_still_steps else TUNING.release_back_speed, 0.0, 0.0, action)
+        return action
 
 
 class Settle(SubTask):
     """Wait for the chair to stop; if it rests too far from the target and time remains, restart the approach."""
 
-    def __init__(self, retry_tasks: list, max_wait: int = 25):
+    def __init__(self, restart_at: str = "Approach", max_wait: int = 25):
         super().__init__("Settle")
-        self.retry_tasks = retry_tasks
+        self.restart_at = restart_at
         self.max_wait = max_wait
 
     def act(self, ctx):
@@ -322,16 +364,16 @@ class Settle(SubTask):
         if chair is None:
             return None
         hist = ctx.memory.get("chair_hist", [])
-        moving = len(hist) >= 4 and np.linalg.norm(hist[-1][1] - hist[-4][1]) > 0.012
+        lag = TUNING.moving_lag
+        moving = len(hist) > lag and np.linalg.norm(hist[-1][1] - hist[-1 - lag][1]) > TUNING.moving_distance
         if moving and self.steps < self.max_wait:
             return hold_action(ctx)
-        d = float(np.linalg.norm(ctx.memory["target"] - chair.center))
+        distance = float(np.linalg.norm(ctx.memory["target"] - chair.center))
         retries = ctx.memory.get("retries", 0)
-        if d > SUCCESS_MARGIN and retries < MAX_RETRIES and ctx.step < LAST_PUSH_STEP - 40:
+        time_left = ctx.step < LAST_PUSH_STEP - TUNING.retry_time_needed
+        if distance > TUNING.success_margin and retries < TUNING.max_retries and time_left:
             ctx.memory["retries"] = retries + 1
-            for t in self.retry_tasks:
-                t.reset()
-            self.reset()
+            ctx.goto(self.restart_at, f"chair rests {distance:.2f} m from the target")
             return hold_action(ctx)
         return None
 
@@ -344,7 +386,5 @@ class Hold(SubTask):
 
 
 def make_plan() -> Plan:
-    approach, push, release = Approach(), Push(), Release()
-    settle = Settle([approach, push, release])
-    return Plan([Call(update_target, "FindTarget"), approach, push, release, settle, Hold("Hold")], LAYOUT,
-                idle_fingers=FINGERS)
+    return Plan([Call(update_target, "FindTarget"), Approach(), Push(), Release(), Settle("Approach"), Hold("Hold")],
+                LAYOUT, idle_fingers=TUNING.fingers)

@@ -1,33 +1,28 @@
 """HRMPolicy: builds the task's plan and runs it on named observation views."""
 from __future__ import annotations
 
-import importlib
-
 import numpy as np
 
-from ..layout import action_layout, task_name
-from ..observation import Observation
+from spec2021 import action_layout, resolve, task_spec
 
-# task -> "module:function" returning a fresh Plan; imported lazily so one broken plan cannot break the rest.
-PLAN_FACTORIES = {
-    "OpenCabinetDoor": "submission.hrm.cabinet:make_door_plan",
-    "OpenCabinetDrawer": "submission.hrm.cabinet:make_drawer_plan",
-    "PushChair": "submission.hrm.chair:make_plan",
-    "MoveBucket": "submission.hrm.bucket:make_plan",
-}
+from ..observation import Observation
 
 
 def load_plan_factory(task: str):
-    module, fn = PLAN_FACTORIES[task].split(":")
+    """The task's HRM plan factory (spec2021 TaskSpec.hrm_plan), imported on first use so that one broken plan
+    cannot break the other tasks."""
+    spec = task_spec(task)
+    if spec.hrm_plan is None:
+        raise RuntimeError(f"{spec.name} has no HRM plan")
     try:
-        return getattr(importlib.import_module(module), fn)
-    except (ImportError, AttributeError) as err:
-        raise RuntimeError(f"the HRM plan for {task} ({PLAN_FACTORIES[task]}) is not available: {err}") from err
+        return resolve(spec.hrm_plan)
+    except ImportError as err:
+        raise RuntimeError(f"the HRM plan for {spec.name} is not available: {err}") from err
 
 
 class HRMPolicy:
     def __init__(self, env_name: str):
-        self.task = task_name(env_name)
+        self.task = task_spec(env_name).name
         self.env_name = env_name
         self.layout = action_layout(self.task)
         self._factory = load_plan_factory(self.task)

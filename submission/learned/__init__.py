@@ -1,5 +1,5 @@
 """Learned policies: the shared point sampler, the IL network, the Decision Transformer, the ensemble."""
-from .ensemble import EnsemblePolicy
 from .checkpoints import WeightsError
+from .ensemble import EnsemblePolicy
 
 __all__ = ["EnsemblePolicy", "WeightsError"]

@@ -16,8 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from spec2021 import ARM_JOINT_SPEED, ARM_JOINTS, ARM_SIDES, FINGER_CLOSE, FINGER_OPEN, action_layout, agent_layout
+
 from .. import kinematics as kin
-from ..layout import ARM_JOINT_SPEED, ARM_JOINTS, ARM_SIDES, FINGER_CLOSE, FINGER_OPEN, action_layout, agent_layout
 from .frames import base_rotation
 
 ARM_SPACES = ("joint", "cartesian")

@@ -14,7 +14,8 @@ from pathlib import Path
 
 import torch
 
-from ..layout import task_name
+from spec2021 import task_name
+
 from .networks import DTConfig, DTNet, ILConfig, ILNet
 
 # MS2021_WEIGHTS points the learned policies at another weights folder (its own manifest.json) without copying

@@ -17,8 +17,10 @@ from dataclasses import asdict, dataclass
 import torch
 from torch import nn
 
-from ..layout import AgentLayout
+from spec2021 import AgentLayout
+
 from .action_codec import PlanSpace
+
 
 @dataclass
 class ChunkConfig:
@@ -134,7 +136,7 @@ class ChunkILNet(nn.Module):
         part = exclusive_parts(seg, valid)
         feats = []
         for f, encoder in enumerate(self.encoders):
-            to_f = lambda p: torch.einsum("bnj,bji->bni", p - origin[:, f, None], rot[:, f])
+            to_f = lambda p, f=f: torch.einsum("bnj,bji->bni", p - origin[:, f, None], rot[:, f])
             # every frame's pose seen from frame f: origins and axes
             rel_origin = to_f(origin)  # (B, F, 3)
             rel_axes = torch.einsum("bji,bkjl->bkil", rot[:, f], rot)  # R_f^T R_k

@@ -13,7 +13,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ..layout import action_layout, task_name
+from spec2021 import action_layout, task_name
+
 from .action_codec import TemporalEnsemble
 from .checkpoints import WEIGHTS_DIR, WeightsError, load_member, members_for
 from .frames import observation_frames

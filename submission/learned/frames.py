@@ -16,18 +16,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import kinematics as kin
-from ..layout import ARM_SIDES, agent_layout, task_name
+from spec2021 import ARM_SIDES, UNMASKED, agent_layout, task_spec
 
-# The points that define each task's target frame, in order of preference (the first non-empty one is used):
-# the handle (the target link when the hand already hides the handle), the chair (points in no mask), the
-# bucket (the ball inside it; the unmasked points when the ball is hidden).
-TARGET_POINTS = {
-    "OpenCabinetDoor": ("handle", "target_link"),
-    "OpenCabinetDrawer": ("handle", "target_link"),
-    "PushChair": ("unmasked",),
-    "MoveBucket": ("cyan_ball", "unmasked"),
-}
+from .. import kinematics as kin
+
 MIN_TARGET_POINTS = 3
 
 
@@ -49,10 +41,10 @@ def hand_frame(agent: np.ndarray, env_name: str, side: str) -> tuple[np.ndarray,
 
 
 def target_points(xyz: np.ndarray, seg: np.ndarray, valid: np.ndarray, names: tuple[str, ...], env_name: str) -> np.ndarray:
-    """The first non-empty group of the task's target points in a sample (see TARGET_POINTS)."""
-    task = task_name(env_name)
-    for group in TARGET_POINTS[task]:
-        keep = valid & (~seg.any(1) if group == "unmasked" else seg[:, names.index(group)])
+    """The first non-empty group of the task's target points in a sample (spec2021 TaskSpec.target_points: e.g. the
+    handle, else the target link when the hand hides the handle; the ball in the bucket, else the bucket)."""
+    for group in task_spec(env_name).target_points:
+        keep = valid & (~seg.any(1) if group == UNMASKED else seg[:, names.index(group)])
         if keep.sum() >= MIN_TARGET_POINTS:
             return xyz[keep]
     return xyz[valid]

@@ -13,8 +13,7 @@ from dataclasses import asdict, dataclass
 import torch
 from torch import nn
 
-from ..layout import AgentLayout
-
+from spec2021 import AgentLayout
 
 FRAMES = ("world", "robot")
 

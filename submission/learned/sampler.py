@@ -9,25 +9,22 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..layout import TASK_MASKS, task_name
+from spec2021 import task_name, task_spec
 
 N_POINTS = 1200
 MASK_POINTS = 800
 MIN_PER_MASK = 50
 GROUND_Z = 1e-3
-COLOR_MASKS = {
-    "PushChair": {"red_target": lambda rgb: (rgb[:, 0] > 0.6) & (rgb[:, 1] < 0.25) & (rgb[:, 2] < 0.25)},
-    "MoveBucket": {"cyan_ball": lambda rgb: (rgb[:, 0] < 0.35) & (rgb[:, 1] > 0.6) & (rgb[:, 2] > 0.6)},
-}
 
 
 def mask_names(env_name: str) -> tuple[str, ...]:
-    task = task_name(env_name)
-    return tuple(TASK_MASKS[task]) + tuple(COLOR_MASKS.get(task, {}))
+    """The 2021 masks, then the task's colour markers (spec2021 TaskSpec.colour_markers) as extra channels."""
+    spec = task_spec(env_name)
+    return spec.masks + tuple(marker.name for marker in spec.colour_markers)
 
 
 def with_color_masks(task: str, rgb: np.ndarray, seg: np.ndarray) -> np.ndarray:
-    extra = [fn(rgb) & ~seg.any(axis=1) for fn in COLOR_MASKS.get(task, {}).values()]
+    extra = [marker.mask(rgb) & ~seg.any(axis=1) for marker in task_spec(task).colour_markers]
     return np.concatenate([seg] + [e[:, None] for e in extra], axis=1) if extra else seg
 
 

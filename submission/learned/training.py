@@ -73,7 +73,7 @@ def load_samples(paths, finger_lookahead: int = 0) -> Samples:
     lookahead_fingers). The digest fingerprints the files as stored."""
     import h5py
 
-    from submission.layout import action_layout
+    from spec2021 import action_layout
 
     paths = [Path(paths)] if isinstance(paths, (str, Path)) else [Path(p) for p in paths]
     if not paths:
@@ -258,7 +258,7 @@ def fit_resumable(net, opt, sched, train_loss_fn, val_loss_fn, iters: int, eval_
                   stop_after: float | None = None):
     """The chunk trainers' loop: like `fit`, and every `eval_every` iterations the whole training state (network,
     optimizer, schedule, sampling RNG, history, best state) goes to `checkpoint`; with `resume` a run continues
-    from there, so a training can span sessions that end its process. `stop_after` (seconds) ends this run at
+    from there, so a training can span several runs that end its process. `stop_after` (seconds) ends this run at
     the first checkpoint past that time. Returns (history, best score, best state, finished)."""
     from tqdm import trange
 

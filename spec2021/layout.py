@@ -1,8 +1,8 @@
 """The 2021 agent-vector and action layouts, defined once.
 
 Every other module (the env that produces observations, the wrappers, the policies that read them) uses these
-names instead of raw indices. The submission package owns this file because a 2021 entry ships without the
-simulator: the env imports the layout from here, never the other way round.
+names instead of raw indices. It lives in `spec2021`, which needs no simulator, because both sides import it:
+the env side (`maniskill2021`) and a shipped entry (`submission`, packed with `spec2021` into the zip).
 """
 from __future__ import annotations
 
@@ -14,12 +14,14 @@ ARM_JOINTS = 7
 FINGERS_PER_ARM = 2
 ARM_SIDES = ("right", "left")  # a single-arm robot has only the right arm
 
-# Scaled action ranges (spec 2.2): the env maps a in [-1, 1] to a * high.
+# Scaled action ranges (docs/spec_2021.md, "Actions"): the env maps a in [-1, 1] to a * high.
 BASE_LINEAR_SPEED = 0.5  # m/s, ego-centric forward / left
 BASE_YAW_RATE = 3.14  # rad/s
 HEIGHT_SPEED = 0.5  # m/s
 ARM_JOINT_SPEED = 3.14  # rad/s
 FINGER_TARGET_RANGE = 100.0  # "position" target in metres; +1 opens, -1 closes with ~100 N
+
+MAX_EPISODE_STEPS = 200  # every 2021 task
 
 FINGER_OPEN = 1.0
 FINGER_CLOSE = -1.0
@@ -83,7 +85,7 @@ class ActionLayout:
 
 @dataclass(frozen=True)
 class AgentLayout:
-    """Named slices into obs['agent']: 38-D (single arm) or 68-D (dual arm), spec 2.4.
+    """Named slices into obs['agent']: 38-D (single arm) or 68-D (dual arm), docs/spec_2021.md §2.4.
 
     Joint vectors (qpos/qvel) are ordered [height, right j1..j7, right f1, f2, (left j1..j7, left f1, f2)];
     finger 1 drives the left finger link, finger 2 the right one.
@@ -175,31 +177,3 @@ SINGLE_ARM_ACTION = ActionLayout(1)
 DUAL_ARM_ACTION = ActionLayout(2)
 SINGLE_ARM_AGENT = AgentLayout(1)
 DUAL_ARM_AGENT = AgentLayout(2)
-
-# 2021 task facts that a policy may rely on (spec 2-3).
-TASK_ARMS = {"OpenCabinetDoor": 1, "OpenCabinetDrawer": 1, "PushChair": 2, "MoveBucket": 2}
-CABINET_MASKS = ("handle", "target_link", "robot")
-MOBILE_MASKS = ("robot",)
-TASK_MASKS = {
-    "OpenCabinetDoor": CABINET_MASKS,
-    "OpenCabinetDrawer": CABINET_MASKS,
-    "PushChair": MOBILE_MASKS,
-    "MoveBucket": MOBILE_MASKS,
-}
-MAX_EPISODE_STEPS = 200
-
-
-def task_name(env_id: str) -> str:
-    """'OpenCabinetDoor-v0' -> 'OpenCabinetDoor'; a bare family name is accepted too."""
-    family = env_id.split("-")[0]
-    if family not in TASK_ARMS:
-        raise ValueError(f"unknown task {env_id!r}; expected one of {[t + '-v0' for t in TASK_ARMS]}")
-    return family
-
-
-def action_layout(env_id: str) -> ActionLayout:
-    return ActionLayout(TASK_ARMS[task_name(env_id)])
-
-
-def agent_layout(env_id: str) -> AgentLayout:
-    return AgentLayout(TASK_ARMS[task_name(env_id)])

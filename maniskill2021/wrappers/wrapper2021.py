@@ -10,7 +10,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from ..layout import MAX_EPISODE_STEPS, ActionLayout
+from spec2021 import MAX_EPISODE_STEPS, ActionLayout
 
 SUCCESS_STEPS = 10
 
@@ -39,7 +39,7 @@ def _scalar(v):
     return v
 
 
-class MS1Wrapper(gym.Wrapper):
+class Wrapper2021(gym.Wrapper):
     def __init__(self, env, max_episode_steps: int = MAX_EPISODE_STEPS, success_steps: int = SUCCESS_STEPS):
         super().__init__(env)
         base = env.unwrapped
@@ -55,7 +55,7 @@ class MS1Wrapper(gym.Wrapper):
     @staticmethod
     def _space_of(obs):
         if isinstance(obs, dict):
-            return gym.spaces.Dict({k: MS1Wrapper._space_of(v) for k, v in obs.items()})
+            return gym.spaces.Dict({k: Wrapper2021._space_of(v) for k, v in obs.items()})
         if obs.dtype == bool:
             return gym.spaces.MultiBinary(list(obs.shape))
         return gym.spaces.Box(-np.inf, np.inf, shape=obs.shape, dtype=obs.dtype)

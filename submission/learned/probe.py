@@ -1,0 +1,67 @@
+"""Fingerprints of the shipped members: the actions each kind of member ("il", "dt") and the ensemble take on a
+fixed synthetic observation, recorded in weights/probe_actions.json when the weights are shipped.
+
+A test recomputes them: the weight files are pinned by their sha256 already, so a difference means the code
+that runs them (sampler, frames, networks, action codec) no longer computes what it computed for these weights.
+After retraining, record them again:  python -m submission.learned.probe --write
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from spec2021 import TASKS, agent_layout, task_masks
+
+from .checkpoints import WEIGHTS_DIR, members_for
+
+PROBE_FILE = "probe_actions.json"
+PROBE_STEPS = 3  # fills a DT member's history and the temporal ensemble with more than one prediction
+PROBE_POINTS = 5000
+POLICIES = {"il": ("il",), "dt": ("dt",), "ensemble": None}
+
+
+def probe_observation(task: str, step: int) -> dict:
+    """A cloud in front of the robot with every mask present, the same on every machine (seeded per task/step)."""
+    rng = np.random.RandomState([sorted(TASKS).index(task), step])
+    layout = agent_layout(task)
+    agent = (0.3 * rng.randn(layout.dim)).astype(np.float32)
+    xyz = rng.uniform([-1.0, -1.0, 0.05], [1.0, 1.0, 1.5], (PROBE_POINTS, 3)).astype(np.float32)
+    seg = rng.rand(PROBE_POINTS, len(task_masks(task))) > 0.8
+    return {"agent": agent, "pointcloud": {"xyz": xyz, "rgb": rng.rand(PROBE_POINTS, 3).astype(np.float32), "seg": seg}}
+
+
+def probe_actions(task: str, kinds, weights_dir: Path = WEIGHTS_DIR) -> list[list[float]]:
+    from .ensemble import EnsemblePolicy
+
+    policy = EnsemblePolicy(f"{task}-v0", weights_dir=weights_dir, kinds=kinds)
+    return [policy.act(probe_observation(task, step)).tolist() for step in range(PROBE_STEPS)]
+
+
+def all_probes(weights_dir: Path = WEIGHTS_DIR) -> dict:
+    out = {}
+    for task in TASKS:
+        kinds_present = {m["kind"] for m in members_for(task, weights_dir)}
+        out[task] = {name: probe_actions(task, kinds, weights_dir) for name, kinds in POLICIES.items()
+                     if kinds is None and kinds_present or kinds is not None and set(kinds) <= kinds_present}
+    return out
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--weights", type=Path, default=WEIGHTS_DIR)
+    p.add_argument("--write", action="store_true", help=f"record the probes into WEIGHTS/{PROBE_FILE}")
+    args = p.parse_args(argv)
+    probes = all_probes(args.weights)
+    if args.write:
+        (args.weights / PROBE_FILE).write_text(json.dumps(probes, indent=1) + "\n")
+        print(f"wrote {args.weights / PROBE_FILE}")
+    else:
+        print(json.dumps(probes, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
