@@ -1,0 +1,45 @@
+"""tools/ship_members.py: a task's members move from a training folder into a weights folder, or nothing moves."""
+import json
+import shutil
+
+import pytest
+
+from submission.learned.checkpoints import WEIGHTS_DIR, WeightsError, members_for, read_manifest
+from submission.learned.probe import PROBE_FILE
+from tools.ship_members import ship
+
+
+@pytest.fixture
+def folders(tmp_path):
+    shipped = tmp_path / "weights"
+    shutil.copytree(WEIGHTS_DIR, shipped, ignore=shutil.ignore_patterns("recipes", ".*"))
+    trained = tmp_path / "trained"
+    trained.mkdir()
+    door = members_for("OpenCabinetDoor", shipped)
+    for entry in door:
+        shutil.copy2(shipped / entry["file"], trained / entry["file"].replace("_s0", "_s1"))
+    renamed = [dict(e, file=e["file"].replace("_s0", "_s1")) for e in door]
+    (trained / "manifest.json").write_text(json.dumps({"members": renamed}))
+    return shipped, trained
+
+
+def test_shipping_replaces_the_tasks_members_and_records_new_probes(folders):
+    shipped, trained = folders
+    (shipped / PROBE_FILE).write_text("{}")
+    names = ship(trained, "OpenCabinetDoor-v0", shipped)
+    assert names == ["door_chunk_dt_s1.pt", "door_chunk_il_s1.pt"]
+    door = [m["file"] for m in read_manifest(shipped)["members"] if m["task"] == "OpenCabinetDoor"]
+    assert sorted(door) == names and not (shipped / "door_chunk_il_s0.pt").exists()
+    assert {m["task"] for m in read_manifest(shipped)["members"]} == {"OpenCabinetDoor", "OpenCabinetDrawer",
+                                                                       "PushChair", "MoveBucket"}
+    assert set(json.loads((shipped / PROBE_FILE).read_text())) == {"OpenCabinetDoor", "OpenCabinetDrawer",
+                                                                   "PushChair", "MoveBucket"}
+
+
+def test_a_corrupt_member_is_refused_before_anything_changes(folders):
+    shipped, trained = folders
+    before = (shipped / "manifest.json").read_text()
+    (trained / "door_chunk_il_s1.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(WeightsError, match="door_chunk_il_s1.pt"):
+        ship(trained, "OpenCabinetDoor-v0", shipped)
+    assert (shipped / "manifest.json").read_text() == before and not (shipped / "door_chunk_il_s1.pt").exists()
