@@ -43,13 +43,11 @@ class SubTask:
 
     def __init__(self, name: Optional[str] = None):
         self.name = name or type(self).__name__
-        self.steps = 0
-        self.done = False
-        self.failure: Optional[str] = None  # set when it gives up; the plan stops and records it
         self.reset()  # a sub-task's per-attempt state is set in one place, `reset`
 
     def reset(self) -> None:
-        self.steps, self.done, self.failure = 0, False, None
+        self.steps, self.done = 0, False
+        self.failure: Optional[str] = None  # set when it gives up; the plan stops and records it
         self._last_step = False
 
     def finish_after(self, action: np.ndarray) -> np.ndarray:
@@ -60,7 +58,7 @@ class SubTask:
     def __call__(self, ctx: Context) -> Optional[np.ndarray]:
         if self.done:
             return None
-        if getattr(self, "_last_step", False):
+        if self._last_step:
             self.done = True
             return None
         action = self.act(ctx)

@@ -44,8 +44,9 @@ def all_probes(weights_dir: Path = WEIGHTS_DIR) -> dict:
     out = {}
     for task in TASKS:
         kinds_present = {m["kind"] for m in members_for(task, weights_dir)}
+        # a policy is probed when the task has its members (the ensemble: any member at all)
         out[task] = {name: probe_actions(task, kinds, weights_dir) for name, kinds in POLICIES.items()
-                     if kinds is None and kinds_present or kinds is not None and set(kinds) <= kinds_present}
+                     if kinds_present and set(kinds or ()) <= kinds_present}
     return out
 
 
