@@ -212,3 +212,33 @@ def test_other_obs_modes():
         assert obs.shape == (98,) and obs.dtype == np.float32
     finally:
         env.close()
+
+
+def test_second_generation_drawer_left_open_above_the_target():
+    """objects="procedural-v2": on some levels the drawer just above the target starts partly open (hiding part of
+    the target's handle); the target itself starts closed, and a first-generation level never does this."""
+    from maniskill2021.tasks.cabinet import AJAR_EXTENT
+
+    env = maniskill2021.make("OpenCabinetDrawer-v0", obs_mode="state", split="train", objects="procedural-v2")
+    u = env.unwrapped
+    try:
+        env.reset(seed=1007)  # a train level of the evaluator's on which it happens (found by scanning levels)
+        assert u.ajar_joint is not None and u.ajar_joint is not u.target_joint
+        qpos, k = np.asarray(u._cab.get_qpos()).reshape(-1), u._active.index(u.ajar_joint)
+        fraction = (qpos[k] - u._lower[k]) / (u._upper[k] - u._lower[k])
+        assert AJAR_EXTENT[0] - 1e-4 <= fraction <= AJAR_EXTENT[1] + 1e-4
+        assert qpos[u.target_index] == pytest.approx(u._lower[u.target_index])
+        above = [e for e in u._model.info["target_links"] + u._model.info["other_links"]
+                 if u.ajar_joint.name.endswith(e["joint"])][0]
+        target = [e for e in u._model.info["target_links"] if u.target_link.name.endswith(e["link"])][0]
+        assert above["handle_center"][2] > target["handle_center"][2]
+    finally:
+        env.close()
+    first = maniskill2021.make("OpenCabinetDrawer-v0", obs_mode="state", split="train", objects="procedural-v1")
+    try:
+        for level in range(1000, 1020):
+            first.reset(seed=level)
+            assert first.unwrapped.ajar_joint is None
+            assert np.allclose(np.asarray(first.unwrapped._cab.get_qpos()).reshape(-1), first.unwrapped._lower)
+    finally:
+        first.close()

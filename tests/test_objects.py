@@ -92,28 +92,83 @@ def cache(tmp_path_factory) -> Path:
 # ------------------------------------------------------------------------------------------ splits
 
 
+@pytest.mark.parametrize("version", procedural.SPLITS_VERSIONS)
 @pytest.mark.parametrize("task", sorted(TASKS))
-def test_split_sizes_disjoint_and_held_out(task):
-    train, test = (procedural.split_records(task, s) for s in SPLITS)
+def test_split_sizes_disjoint_and_held_out(task, version):
+    train, test = (procedural.split_records(task, s, version) for s in SPLITS)
     assert len(train) >= MIN_SIZES["train"] and len(test) >= MIN_SIZES["test"]
     assert not {r["model_id"] for r in train} & {r["model_id"] for r in test}
     train_params = {json.dumps(r["params"], sort_keys=True) for r in train}
     assert not train_params & {json.dumps(r["params"], sort_keys=True) for r in test}
-    held_out = held_out_variations(task)
+    held_out = held_out_variations(task, f"procedural-v{version}")
     assert held_out
     train_variations = {r["variation"] for r in train}
     test_variations = {r["variation"] for r in test}
     for variation in held_out:
         assert variation in test_variations and variation not in train_variations
-    held_out_styles = procedural.load_splits()["tasks"][task]["held_out_handle_styles"]
+    held_out_styles = procedural.load_splits(version)["tasks"][task]["held_out_handle_styles"]
     for style in held_out_styles:
         assert any(style in handle_styles(r) for r in test)
         assert not any(style in handle_styles(r) for r in train)
 
 
-def test_committed_splits_match_generator():
-    """splits.json is what the seeded samplers produce, so it can always be regenerated identically."""
-    assert procedural.build_splits() == procedural.load_splits()
+@pytest.mark.parametrize("version", procedural.SPLITS_VERSIONS)
+def test_committed_splits_match_generator(version):
+    """Every splits_v<N>.json is what the seeded samplers produce, so each can always be regenerated identically
+    (in particular version 1 stays what it was when version 2 was added)."""
+    assert procedural.build_splits(version) == procedural.load_splits(version)
+
+
+def test_versions_share_unchanged_categories_and_separate_new_ones():
+    for task in ("PushChair", "MoveBucket"):  # version 2 keeps the first chairs and buckets
+        assert procedural.split_records(task, "test", 1) == procedural.split_records(task, "test", 2)
+    for task in ("OpenCabinetDoor", "OpenCabinetDrawer"):
+        assert not set(split_model_ids(task, "train", "procedural-v1")) & set(split_model_ids(task, "train", "procedural-v2"))
+    assert split_model_ids("OpenCabinetDoor", "train") == split_model_ids(
+        "OpenCabinetDoor", "train", f"procedural-v{procedural.DEFAULT_SPLITS_VERSION}")
+
+
+def test_second_generation_families():
+    """Version 2's cabinets: shallow and flush handles, levers, bows, long bars, tall doors, leaf density,
+    handles near the free edge, both splits."""
+    styles, variations = set(), set()
+    for task in ("OpenCabinetDoor", "OpenCabinetDrawer"):
+        for split in SPLITS:
+            records = procedural.split_records(task, split, 2)
+            styles |= set().union(*(handle_styles(r) for r in records))
+            variations |= {r["variation"] for r in records}
+            for record in records:
+                low, high = (250, 350) if record["variation"].startswith("tall_") else (450, 800)
+                fronts = [f for section in record["params"]["sections"] for f in section["fronts"]]
+                assert all(low <= f["density"] <= high for f in fronts)
+    assert {"edge_strip", "lip", "recessed", "lever", "bow", "long_bar"} <= styles
+    assert {"tall_door", "tall_double", "stack_5"} <= variations
+    insets = [f["handle_inset"] for r in procedural.split_records("OpenCabinetDoor", "train", 2)
+              for section in r["params"]["sections"] for f in section["fronts"] if f["kind"] == "door"]
+    assert min(insets) < 0.015
+
+
+def test_leaf_mass_from_density(cache):
+    """A second-generation front carries an <inertial> from its volume and density, and SAPIEN uses it."""
+    record = next(r for r in procedural.split_records("OpenCabinetDoor", "train", 2) if r["variation"] == "tall_door")
+    model = get_model("OpenCabinetDoor", "train", record["model_id"], source="procedural-v2", cache_dir=cache)
+    scene, articulation = load_articulation(model)
+    front = record["params"]["sections"][0]["fronts"][0]
+    link = articulation.find_link_by_name(model.info["target_links"][0]["link"])
+    p = record["params"]
+    leaf_volume = (p["width"] - 0.006) * (p["total_height"] - p["base"]["height"] - 0.006) * p["front_thickness"]
+    assert leaf_volume * front["density"] < link.mass < 1.2 * leaf_volume * front["density"]
+    assert 4.0 < link.mass < 20.0
+
+
+def test_recessed_pull_leaves_a_hole(cache):
+    record = next(r for r in procedural.split_records("OpenCabinetDrawer", "test", 2) if "recessed" in handle_styles(r))
+    model = get_model("OpenCabinetDrawer", "test", record["model_id"], source="procedural-v2", cache_dir=cache)
+    target = model.info["target_links"][0]
+    robot = ElementTree.fromstring(model.urdf_path.read_text())
+    link = next(element for element in robot.iter("link") if element.get("name") == target["link"])
+    names = {visual.get("name") for visual in link.iter("visual")}
+    assert {"drawer_front_below", "drawer_front_above", "handle_pocket_back"} <= names and "drawer_front" not in names
 
 
 def test_task_names_and_ids():

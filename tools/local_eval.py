@@ -30,6 +30,7 @@ from pathlib import Path
 from maniskill2021.evaluation import POLICY_KINDS, levels_for, summarize
 from maniskill2021.evaluation.report import markdown_table, problems_markdown, problems_text, text_table
 from maniskill2021.evaluation.supervisor import add_limit_arguments, limits_from_args, run_jobs
+from maniskill2021.objects import SOURCES, splits_version
 from spec2021 import leaderboard_order
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -79,9 +80,10 @@ def write_reports(out: Path, episodes: list[dict], config: dict) -> dict:
             reason = ep.get("error") or ep.get("failure") or (f"no success, ended in {ep['subtask']}" if ep.get("subtask") else "no success")
             failures.setdefault(f"{ep['env_id']}/{ep['split']}", {}).setdefault(reason, 0)
             failures[f"{ep['env_id']}/{ep['split']}"][reason] += 1
+    version = f" (splits version {config['splits_version']})" if config.get("splits_version") else ""
     lines = [f"# Local evaluation: policy `{config['policy']}`", "", markdown_table(summary), "",
              f"Episodes per split: {sorted(set(summary['episodes'].values()))}; levels train 1000+i, test 2000+i; "
-             f"objects: {config['objects']}.", "", "## Errors, crashes and timeouts", "", problems_markdown(summary),
+             f"objects: {config['objects']}{version}.", "", "## Errors, crashes and timeouts", "", problems_markdown(summary),
              "", "## Failures", ""]
     for key, reasons in sorted(failures.items()):
         lines.append(f"- {key}: " + "; ".join(f"{r} ({n})" for r, n in sorted(reasons.items(), key=lambda x: -x[1])))
@@ -114,7 +116,8 @@ def main(argv=None) -> int:
     p.add_argument("--tasks", nargs="+", default=ALL_TASKS, choices=ALL_TASKS)
     p.add_argument("--splits", nargs="+", default=ALL_SPLITS, choices=ALL_SPLITS)
     p.add_argument("--episodes", type=int, default=20, help="episodes per split")
-    p.add_argument("--objects", default="procedural", choices=["procedural", "partnet"])
+    p.add_argument("--objects", default="procedural", choices=SOURCES,
+                   help="object source: procedural (the default splits version), procedural-v1, procedural-v2, partnet")
     p.add_argument("--max-steps", type=int, default=None, help="cap steps per episode (smoke tests)")
     p.add_argument("--workers", type=int, default=1,
                    help="watched worker processes; 0 = run episodes in this process, unprotected (no limits: "
@@ -147,7 +150,8 @@ def main(argv=None) -> int:
     jobs = plan_jobs(args.tasks, args.splits, args.episodes)
     todo = [j for j in jobs if episode_key(*j) not in done]
     config = {"policy": args.policy, "solution_dir": str(args.solution_dir) if args.solution_dir else None,
-              "episodes": args.episodes, "objects": args.objects, "max_steps": args.max_steps, "video": args.video,
+              "episodes": args.episodes, "objects": args.objects,
+              "splits_version": splits_version(args.objects), "max_steps": args.max_steps, "video": args.video,
               "out": str(args.out), "tasks": args.tasks, "splits": args.splits, "workers": args.workers,
               "limits": asdict(limits) if args.workers else None}
     results = [done[episode_key(*j)] for j in jobs if episode_key(*j) in done]

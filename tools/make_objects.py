@@ -3,7 +3,8 @@
 
     python tools/make_objects.py                         # every task and split
     python tools/make_objects.py --task PushChair --split test --cache-dir /tmp/objects --force
-    python tools/make_objects.py --write-splits          # re-sample maniskill2021/objects/splits.json
+    python tools/make_objects.py --splits-version 2      # the second-generation object set
+    python tools/make_objects.py --write-splits --splits-version 2   # re-sample maniskill2021/objects/splits_v2.json
 
 Models already in the cache with the same params and generator version are kept unless --force is given.
 """
@@ -29,8 +30,10 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--cache-dir", type=Path, default=None, help="default: $MS2021_OBJECT_CACHE or "
                                                                      "~/.cache/maniskill2021/objects")
     parser.add_argument("--force", action="store_true", help="rewrite models even if the cached copy is current")
+    parser.add_argument("--splits-version", type=int, default=procedural.DEFAULT_SPLITS_VERSION,
+                        choices=procedural.SPLITS_VERSIONS, help="which versioned object set (splits_v<N>.json)")
     parser.add_argument("--write-splits", action="store_true",
-                        help=f"re-sample every split's params into {procedural.SPLITS_PATH} before generating")
+                        help="re-sample that version's params into maniskill2021/objects/splits_v<N>.json first")
     return parser.parse_args(argv)
 
 
@@ -44,15 +47,15 @@ def main(argv=None) -> int:
     splits = list(SPLITS) if args.split == ALL else [args.split]
     cache = (args.cache_dir or default_cache_dir()).expanduser().resolve()
     if args.write_splits:
-        print(f"wrote {procedural.write_splits()}")
+        print(f"wrote {procedural.write_splits(args.splits_version)}")
     jobs = [(task, split, record) for task in tasks for split in splits
-            for record in procedural.split_records(task, split)]
+            for record in procedural.split_records(task, split, args.splits_version)]
     start = time.perf_counter()
     for task, _split, record in tqdm(jobs, desc="objects", unit="model"):
         procedural.generate_model(category_of(task), record, cache, force=args.force)
     for task in tasks:
         for split in splits:
-            procedural.write_split_info(task, split, cache)
+            procedural.write_split_info(task, split, cache, args.splits_version)
     elapsed = time.perf_counter() - start
     for task in tasks:
         category_dir = cache / category_of(task)

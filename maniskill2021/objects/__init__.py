@@ -1,8 +1,10 @@
 """Articulated objects for the four ManiSkill 2021 tasks.
 
 Two sources share one interface:
-  * "procedural" (default): generated cabinets, chairs and buckets with committed train/test splits, written on
-    first use into a cache directory in PartNet-Mobility layout (<cache>/<category>/<model_id>/mobility.urdf);
+  * "procedural" (default): generated cabinets, chairs and buckets with committed, versioned train/test splits,
+    written on first use into a cache directory in PartNet-Mobility layout
+    (<cache>/<category>/<model_id>/mobility.urdf); "procedural-v1", "procedural-v2" name a splits version,
+    plain "procedural" is the default version (procedural.DEFAULT_SPLITS_VERSION);
   * "partnet": the real PartNet-Mobility models downloaded by mani_skill (train split only).
 """
 from __future__ import annotations
@@ -14,10 +16,11 @@ from pathlib import Path
 from . import partnet, procedural
 from .procedural import SPLITS, category_of
 
-SOURCES = ("procedural", "partnet")
+PROCEDURAL = "procedural"
+SOURCES = (PROCEDURAL,) + tuple(f"{PROCEDURAL}-v{v}" for v in procedural.SPLITS_VERSIONS) + ("partnet",)
 CACHE_ENV = "MS2021_OBJECT_CACHE"
 
-__all__ = ["category_of", "SPLITS", "SOURCES", "ObjectModel", "default_cache_dir", "split_model_ids",
+__all__ = ["category_of", "SPLITS", "SOURCES", "PROCEDURAL", "splits_version", "ObjectModel", "default_cache_dir", "split_model_ids",
            "get_model", "ensure_split", "held_out_variations"]
 
 
@@ -45,16 +48,24 @@ def _check_source(source: str) -> str:
     return source
 
 
+def splits_version(source: str) -> int | None:
+    """The procedural splits version a source names ("procedural" -> the default one); None for "partnet"."""
+    source = _check_source(source)
+    if source == "partnet":
+        return None
+    return procedural.check_version(int(source.rsplit("-v", 1)[1]) if "-v" in source else None)
+
+
 def split_model_ids(task: str, split: str, source: str = "procedural") -> list[str]:
     category = category_of(task)
     if _check_source(source) == "partnet":
         return partnet.split_model_ids(category, split)
-    return procedural.split_model_ids(task, procedural.check_split(split))
+    return procedural.split_model_ids(task, procedural.check_split(split), splits_version(source))
 
 
-def held_out_variations(task: str) -> list[str]:
+def held_out_variations(task: str, source: str = PROCEDURAL) -> list[str]:
     """Shape variations that occur only in the procedural test split of a task."""
-    return list(procedural.category_splits(category_of(task))["held_out_variations"])
+    return list(procedural.category_splits(category_of(task), splits_version(source))["held_out_variations"])
 
 
 def get_model(task: str, split: str, model_id: str, source: str = "procedural", cache_dir=None) -> ObjectModel:
@@ -64,11 +75,12 @@ def get_model(task: str, split: str, model_id: str, source: str = "procedural", 
         urdf, scale, info = partnet.model_entry(category, split, model_id)
         return ObjectModel(model_id, category, urdf, scale, info)
     procedural.check_split(split)
-    record = procedural.find_record(task, split, model_id)
+    version = splits_version(source)
+    record = procedural.find_record(task, split, model_id, version)
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     directory = procedural.generate_model(category, record, cache)
-    procedural.write_split_info(task, split, cache)
-    info = procedural.split_info(task, split)[model_id]
+    procedural.write_split_info(task, split, cache, version)
+    info = procedural.split_info(task, split, version)[model_id]
     return ObjectModel(model_id, category, directory / procedural.URDF_NAME, 1.0, info)
 
 

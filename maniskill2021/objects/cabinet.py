@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import sampling as S
-from .handles import HANDLE_COLOR, handle_center, handle_extent, handle_pieces
+from .handles import HANDLE_COLOR, handle_center, handle_extent, handle_pieces, recess_cutout
 from .mesh_utils import Piece, box, cylinder
 from .urdf import JointSpec, LinkSpec, ModelSpec
 
@@ -68,6 +68,11 @@ HANDLE_LENGTHS = {  # (kind, style) -> sampling range; for knobs this is the cap
     ("door", "knob"): (0.03, 0.05), ("door", "edge_pull"): (0.15, 0.4),
     ("drawer", "bar_h"): (0.08, 0.3), ("drawer", "bar_v"): (0.06, 0.12),
     ("drawer", "knob"): (0.03, 0.05), ("drawer", "edge_pull"): (0.15, 0.45),
+    # second generation
+    ("door", "edge_strip"): (0.2, 0.6), ("door", "lip"): (0.15, 0.4), ("door", "lever"): (0.1, 0.14),
+    ("door", "bow"): (0.1, 0.2), ("door", "long_bar"): (0.35, 0.8), ("door", "recessed"): (0.08, 0.14),
+    ("drawer", "edge_strip"): (0.2, 0.5), ("drawer", "lip"): (0.15, 0.45), ("drawer", "bow"): (0.08, 0.16),
+    ("drawer", "recessed"): (0.08, 0.14),
 }
 
 
@@ -89,6 +94,36 @@ GEOM = CabinetGeometry()
 
 
 @dataclass(frozen=True)
+class Furniture:
+    """What the second generation of cabinets adds to the first (sizes from real furniture and the 2021 spec)."""
+
+    # Leaf and front mass from their volume: particle board / MDF / solid wood, 450-800 kg/m^3 (the first
+    # generation leaves it to SAPIEN's default, 1000 kg/m^3 of collision volume).
+    density: tuple = (450.0, 800.0)
+    tall_density: tuple = (250.0, 350.0)  # a fridge-like leaf is a hollow shell: its mean density is lower
+    # Tall fridge-like doors: a full-height single leaf, thicker, with a long vertical bar or a lever.
+    tall_height: tuple = (1.45, 1.9)
+    tall_width: tuple = (0.5, 0.75)
+    tall_front_thickness: tuple = (0.025, 0.035)
+    tall_handle_styles: tuple = ("long_bar", "lever", "edge_strip")
+    # Handles that sit near an edge: a door handle this close to the free edge, a drawer handle off-centre.
+    near_edge_fraction: float = 0.3
+    near_edge_inset: tuple = (0.0, 0.015)
+    drawer_off_centre: tuple = (0.6, 0.85)  # handle centre as a fraction of the way to a side edge
+
+
+FURNITURE = Furniture()
+
+HANDLE_DEPTHS = {  # style -> protrusion range (m) where it differs from RANGES.handle_protrusion
+    "edge_strip": (0.01, 0.025), "lip": (0.012, 0.025), "recessed": (0.0, 0.0), "lever": (0.045, 0.07),
+    "bow": (0.025, 0.045),
+}
+HANDLE_THICKNESSES = {  # style -> thickness range (m): strip width, lever / bar diameter, recess height
+    "edge_strip": (0.012, 0.02), "lever": (0.016, 0.024), "recessed": (0.03, 0.045), "long_bar": (0.02, 0.032),
+}
+
+
+@dataclass(frozen=True)
 class CategoryConfig:
     category: str
     target_kind: str
@@ -96,13 +131,23 @@ class CategoryConfig:
     held_out_variations: tuple
     train_handle_styles: tuple
     held_out_handle_styles: tuple
+    generation: int = 1  # 2: the Furniture additions (mass, tall doors, handles near edges, new styles)
 
 
 DOOR_CONFIG = CategoryConfig("cabinet_door", "door", ("single_left", "single_right", "drawer_over_door"),
                              ("double_door",), ("bar_v", "bar_h", "edge_pull"), ("knob",))
 DRAWER_CONFIG = CategoryConfig("cabinet_drawer", "drawer", ("stack_1", "stack_2", "stack_3", "drawers_over_door"),
                                ("stack_4",), ("bar_h", "knob", "bar_v"), ("edge_pull",))
+# Test keeps something train never shows: a held-out layout (double doors, 4- and 5-drawer stacks; tall double
+# doors are new) and held-out handle styles (knobs and flush pulls on doors; edge pulls and flush pulls on drawers).
+DOOR_CONFIG_2 = CategoryConfig("cabinet_door", "door", ("single_left", "single_right", "drawer_over_door", "tall_door"),
+                               ("double_door", "tall_double"),
+                               ("bar_v", "bar_h", "edge_pull", "edge_strip", "lip", "lever", "bow"), ("knob", "recessed"), 2)
+DRAWER_CONFIG_2 = CategoryConfig("cabinet_drawer", "drawer", ("stack_1", "stack_2", "stack_3", "drawers_over_door"),
+                                 ("stack_4", "stack_5"), ("bar_h", "knob", "bar_v", "lip", "edge_strip", "bow"),
+                                 ("edge_pull", "recessed"), 2)
 CONFIGS = {c.category: c for c in (DOOR_CONFIG, DRAWER_CONFIG)}
+CONFIGS_BY_GENERATION = {1: CONFIGS, 2: {c.category: c for c in (DOOR_CONFIG_2, DRAWER_CONFIG_2)}}
 # Every third test object gets a held-out handle style on its first target so the split surely contains it.
 HELD_OUT_STYLE_PERIOD = 3
 GOLDEN_FRACTION = 0.6180339887
@@ -115,14 +160,27 @@ HANDLE_HEIGHT_JITTER = 0.1
 def _sample_handle(rng, kind: str, style: str) -> dict:
     return {
         "style": style,
-        "protrusion": S.uniform(rng, *RANGES.handle_protrusion),
-        "thickness": S.uniform(rng, *RANGES.handle_thickness),
+        "protrusion": S.uniform(rng, *HANDLE_DEPTHS.get(style, RANGES.handle_protrusion)),
+        "thickness": S.uniform(rng, *HANDLE_THICKNESSES.get(style, RANGES.handle_thickness)),
         "length": S.uniform(rng, *HANDLE_LENGTHS[(kind, style)]),
     }
 
 
-def _sample_door(rng, hinge_side: str, handle: dict, handle_height: float) -> dict:
-    return {
+def _sample_furniture_front(rng, front: dict, tall: bool = False) -> dict:
+    """The second generation's additions to a door or drawer, drawn after the first generation's values so a
+    first-generation record never sees them."""
+    front["density"] = S.uniform(rng, *(FURNITURE.tall_density if tall else FURNITURE.density))
+    near_edge = bool(rng.uniform() < FURNITURE.near_edge_fraction)
+    if front["kind"] == "door" and near_edge:
+        front["handle_inset"] = S.uniform(rng, *FURNITURE.near_edge_inset)
+    if front["kind"] == "drawer":
+        front["handle_offset"] = S.uniform(rng, *FURNITURE.drawer_off_centre) * S.choice(rng, (-1, 1)) if near_edge else 0.0
+    return front
+
+
+def _sample_door(rng, hinge_side: str, handle: dict, handle_height: float, generation: int = 1,
+                 tall: bool = False) -> dict:
+    door = {
         "kind": "door",
         "hinge_side": hinge_side,
         "upper": S.uniform(rng, *RANGES.door_upper),
@@ -130,15 +188,17 @@ def _sample_door(rng, hinge_side: str, handle: dict, handle_height: float) -> di
         "handle_height": handle_height,
         "handle_inset": S.uniform(rng, *RANGES.door_handle_inset),
     }
+    return _sample_furniture_front(rng, door, tall) if generation >= 2 else door
 
 
-def _sample_drawer(rng, handle: dict) -> dict:
-    return {
+def _sample_drawer(rng, handle: dict, generation: int = 1) -> dict:
+    drawer = {
         "kind": "drawer",
         "travel": S.uniform(rng, *RANGES.drawer_travel),
         "side_fraction": S.uniform(rng, *RANGES.drawer_side_fraction),
         "handle": handle,
     }
+    return _sample_furniture_front(rng, drawer) if generation >= 2 else drawer
 
 
 def _section_layout(variation: str, rng) -> list[tuple[str, list[str]]]:
@@ -150,6 +210,8 @@ def _section_layout(variation: str, rng) -> list[tuple[str, list[str]]]:
         "double_door": [("door", ["left", "right"])],
         "drawer_over_door": [("door", [side]), ("drawer", [])],
         "drawers_over_door": [("door", [side])] + [("drawer", [])] * S.integer(rng, 1, 2),
+        "tall_door": [("door", [side])],
+        "tall_double": [("door", ["left", "right"])],
     }
     if variation.startswith("stack_"):
         return [("drawer", [])] * int(variation.split("_")[1])
@@ -170,7 +232,11 @@ def _door_handle_height(rng, index: int) -> float:
     return round(low + (high - low) * fraction, S.PARAM_DECIMALS)
 
 
-def _sample_sections(rng, variation: str, handle_for, index: int) -> list[dict]:
+def is_tall(variation: str) -> bool:
+    return variation.startswith("tall_")
+
+
+def _sample_sections(rng, variation: str, handle_for, index: int, generation: int = 1) -> list[dict]:
     layout = _section_layout(variation, rng)
     # Section weights only matter when door and drawer sections share the height.
     mixed = len({kind for kind, _ in layout}) > 1
@@ -180,12 +246,14 @@ def _sample_sections(rng, variation: str, handle_for, index: int) -> list[dict]:
             weight = S.uniform(rng, *RANGES.door_weight) if mixed else 1.0
             # The doors of a pair carry their handles at the same height, as real cabinets do.
             handle_height = _door_handle_height(rng, index)
-            fronts = [_sample_door(rng, s, handle_for(kind), handle_height) for s in sides]
+            if is_tall(variation):  # a fridge handle sits at hand height, whatever the split's spread
+                handle_height = S.uniform(rng, 0.9, 1.15)
+            fronts = [_sample_door(rng, s, handle_for(kind), handle_height, generation, is_tall(variation)) for s in sides]
             sections.append({"kind": kind, "weight": weight, "shelves": S.integer(rng, 0, RANGES.max_shelves),
                              "fronts": fronts})
         else:
             weight = S.uniform(rng, *RANGES.drawer_weight)
-            sections.append({"kind": kind, "weight": weight, "fronts": [_sample_drawer(rng, handle_for(kind))]})
+            sections.append({"kind": kind, "weight": weight, "fronts": [_sample_drawer(rng, handle_for(kind), generation)]})
     return sections
 
 
@@ -223,40 +291,50 @@ def _door_handle_fit_height(sections: list[dict], base_height: float, thickness:
     return needed
 
 
-def _handle_picker(rng, config: CategoryConfig, split: str, index: int):
+def _handle_picker(rng, config: CategoryConfig, split: str, index: int, variation: str = ""):
     """kind -> handle spec, drawn once per kind so all doors (or all drawers) of a cabinet match."""
     pool = config.train_handle_styles + (config.held_out_handle_styles if split == "test" else ())
-    force_held_out = split == "test" and index % HELD_OUT_STYLE_PERIOD == 0
+    if is_tall(variation):
+        pool = FURNITURE.tall_handle_styles
+    force_held_out = split == "test" and index % HELD_OUT_STYLE_PERIOD == 0 and not is_tall(variation)
     chosen = {}
 
     def pick(kind: str) -> dict:
         if kind not in chosen:
             held_out = force_held_out and kind == config.target_kind
-            style = S.choice(rng, config.held_out_handle_styles if held_out else pool)
+            options = config.held_out_handle_styles if held_out else pool
+            if held_out and config.generation >= 2:  # every held-out style in turn, so a short split has each
+                options = options[(index // HELD_OUT_STYLE_PERIOD) % len(options):][:1]
+            # a door's lever is no drawer's handle: each kind draws from the styles it has
+            style = S.choice(rng, [style for style in options if (kind, style) in HANDLE_LENGTHS])
             chosen[kind] = _sample_handle(rng, kind, style)
         return chosen[kind]
 
     return pick
 
 
-def sample_params(category: str, rng: np.random.Generator, variation: str, split: str, index: int) -> dict:
-    config = CONFIGS[category]
+def sample_params(category: str, rng: np.random.Generator, variation: str, split: str, index: int,
+                  generation: int = 1) -> dict:
+    config = CONFIGS_BY_GENERATION[generation][category]
     base = _sample_base(rng)
     thickness = S.uniform(rng, *RANGES.panel_thickness)
-    sections = _sample_sections(rng, variation, _handle_picker(rng, config, split, index), index)
-    low = max(RANGES.total_height[0], _min_total_height(sections, base["height"], thickness),
-              min(RANGES.total_height[1], _door_handle_fit_height(sections, base["height"], thickness,
-                                                                  config.target_kind)))
+    picker = _handle_picker(rng, config, split, index, variation)
+    sections = _sample_sections(rng, variation, picker, index, generation)
+    tall = is_tall(variation)
+    heights = FURNITURE.tall_height if tall else RANGES.total_height
+    low = max(heights[0], _min_total_height(sections, base["height"], thickness),
+              min(heights[1], _door_handle_fit_height(sections, base["height"], thickness, config.target_kind)))
     return {
-        "width": S.uniform(rng, *RANGES.width),
+        "width": S.uniform(rng, *(FURNITURE.tall_width if tall else RANGES.width)),
         "depth": S.uniform(rng, *RANGES.depth),
-        "total_height": S.uniform(rng, low, max(low, RANGES.total_height[1])),
+        "total_height": S.uniform(rng, low, max(low, heights[1])),
         "panel_thickness": thickness,
-        "front_thickness": S.uniform(rng, *RANGES.front_thickness),
+        "front_thickness": S.uniform(rng, *(FURNITURE.tall_front_thickness if tall else RANGES.front_thickness)),
         "base": base,
         "colors": {"body": S.choice(rng, BODY_COLORS), "front": S.choice(rng, BODY_COLORS),
                    "handle": S.choice(rng, HANDLE_COLORS)},
         "sections": sections,
+        **({"generation": generation} if generation >= 2 else {}),
     }
 
 
@@ -355,21 +433,40 @@ def _fit_handle(spec: dict, span: float, axis_is_long: bool) -> dict:
     return {**spec, "length": min(spec["length"], span - 2 * GEOM.handle_margin)}
 
 
+def _panel(name: str, frame: Frame, y_range, z_range, spec: dict, center_yz, along: str) -> list[Piece]:
+    """A front panel; around a recessed pull it is four boxes framing the pull's hole."""
+    (y_low, y_high), (z_low, z_high) = y_range, z_range
+    face, back = frame.panel_face_x, frame.panel_back_x
+    if spec["style"] != "recessed":
+        return [box(name, [face, y_low, z_low], [back, y_high, z_high], "front")]
+    (y0, z0), (y1, z1) = recess_cutout(spec, center_yz, along)
+    return [
+        box(f"{name}_below", [face, y_low, z_low], [back, y_high, z0], "front"),
+        box(f"{name}_above", [face, y_low, z1], [back, y_high, z_high], "front"),
+        box(f"{name}_right", [face, y_low, z0], [back, y0, z1], "front"),
+        box(f"{name}_left", [face, y1, z0], [back, y_high, z1], "front"),
+    ]
+
+
+LONG_ALONG_Z = ("bar_v", "edge_pull", "edge_strip", "lip", "long_bar", "bow", "recessed")  # on doors
+
+
 def _door_link(frame: Frame, front: dict, y_range, z_range) -> tuple[LinkSpec, JointSpec, dict]:
     hinge = front["hinge_side"]
     y_low, y_high = y_range
     hinge_y, free_y, inward = (y_high, y_low, 1.0) if hinge == "left" else (y_low, y_high, -1.0)
     z_low, z_high = z_range
     origin = (frame.panel_back_x, hinge_y, (z_low + z_high) / 2)
-    panel = box("door_panel", [frame.panel_face_x, y_low, z_low], [frame.panel_back_x, y_high, z_high], "front")
     spec = front["handle"]
-    spec = _fit_handle(spec, z_high - z_low, spec["style"] in ("bar_v", "edge_pull"))
-    spec = _fit_handle(spec, (y_high - y_low) / 2, spec["style"] == "bar_h")
+    spec = _fit_handle(spec, z_high - z_low, spec["style"] in LONG_ALONG_Z)
+    spec = _fit_handle(spec, (y_high - y_low) / 2, spec["style"] in ("bar_h", "lever"))
     half_y, half_z = handle_extent(spec, along="z")
     y = free_y + inward * (front["handle_inset"] + half_y)
     z = S.clip(front["handle_height"], z_low + half_z + GEOM.handle_margin, z_high - half_z - GEOM.handle_margin)
-    handle = handle_pieces(spec, frame.panel_face_x, (y, z), along="z", lip_direction=inward)
-    link = LinkSpec("", origin, [panel] + handle)
+    panel = _panel("door_panel", frame, y_range, z_range, spec, (y, z), "z")
+    handle = handle_pieces(spec, frame.panel_face_x, (y, z), along="z", lip_direction=inward,
+                           panel_back_x=frame.panel_back_x)
+    link = LinkSpec("", origin, panel + handle, front.get("density"))
     joint = JointSpec("", "revolute", "base", "", DOOR_AXIS[hinge], 0.0, front["upper"])
     return link, joint, {"type": "revolute", "hinge_side": hinge, "handle_style": spec["style"]}
 
@@ -384,21 +481,25 @@ def _drawer_link(frame: Frame, front: dict, y_range, z_range, opening) -> tuple[
     ty0, ty1 = -half_w + t + c, half_w - t - c
     tz0 = opening[0] + c
     tz1 = tz0 + (opening[1] - opening[0] - 2 * c) * front["side_fraction"]
-    pieces = [
-        box("drawer_front", [frame.panel_face_x, y_low, z_low], [frame.panel_back_x, y_high, z_high], "front"),
+    spec = front["handle"]
+    spec = _fit_handle(spec, y_high - y_low, spec["style"] in ("bar_h", "edge_pull", "lip", "edge_strip", "bow", "recessed"))
+    spec = _fit_handle(spec, z_high - z_low, spec["style"] == "bar_v")
+    y, z = origin[1], origin[2]
+    if front.get("handle_offset"):  # off-centre toward a side edge, the handle kept inside the front
+        half_y, _ = handle_extent(spec, along="y")
+        room = max((y_high - y_low) / 2 - half_y - GEOM.handle_margin, 0.0)
+        y += front["handle_offset"] * room
+    if spec["style"] in ("edge_pull", "lip", "edge_strip"):
+        z = z_high - spec["thickness"] / 2 - GEOM.edge_pull_edge_offset
+    pieces = _panel("drawer_front", frame, y_range, z_range, spec, (y, z), "y") + [
         box("drawer_bottom", [tx0, ty0, tz0], [tx1, ty1, tz0 + wall], "body"),
         box("drawer_side_left", [tx0, ty1 - wall, tz0], [tx1, ty1, tz1], "body"),
         box("drawer_side_right", [tx0, ty0, tz0], [tx1, ty0 + wall, tz1], "body"),
         box("drawer_back", [tx1 - wall, ty0, tz0], [tx1, ty1, tz1], "body"),
     ]
-    spec = front["handle"]
-    spec = _fit_handle(spec, y_high - y_low, spec["style"] in ("bar_h", "edge_pull"))
-    spec = _fit_handle(spec, z_high - z_low, spec["style"] == "bar_v")
-    y, z = origin[1], origin[2]
-    if spec["style"] == "edge_pull":
-        z = z_high - spec["thickness"] / 2 - GEOM.edge_pull_edge_offset
-    handle = handle_pieces(spec, frame.panel_face_x, (y, z), along="y", lip_direction=-1.0)
-    link = LinkSpec("", origin, pieces + handle)
+    handle = handle_pieces(spec, frame.panel_face_x, (y, z), along="y", lip_direction=-1.0,
+                           panel_back_x=frame.panel_back_x)
+    link = LinkSpec("", origin, pieces + handle, front.get("density"))
     joint = JointSpec("", "prismatic", "base", "", DRAWER_AXIS, 0.0, round(front["travel"] * (tx1 - tx0), 4))
     return link, joint, {"type": "prismatic", "hinge_side": None, "handle_style": spec["style"]}
 
@@ -440,6 +541,7 @@ def build(category: str, model_id: str, params: dict) -> tuple[ModelSpec, dict]:
               HANDLE_COLOR: HANDLE_COLORS[params["colors"]["handle"]]}
     spec = ModelSpec(model_id, colors, links, joints)
     low, high = spec.bounds()
-    info = {"num_target_links": len(targets), "target_links": targets, "other_links": others,
+    info = {"generation": params.get("generation", 1), "num_target_links": len(targets), "target_links": targets,
+            "other_links": others,
             "bbox": {"min": [round(float(v), 4) for v in low], "max": [round(float(v), 4) for v in high]}}
     return spec, info

@@ -1,8 +1,13 @@
-"""Procedural object sets: split definitions (splits.json) and the on-disk model cache.
+"""Procedural object sets: versioned split definitions (splits_v<N>.json) and the on-disk model cache.
 
-A model is a pure function of its params, and params are a pure function of (category, split, index) through
-a seeded numpy Generator. splits.json stores the params of every model, so loading never re-samples: the
-committed file is the source of truth and regenerating it is an explicit act (`write_splits`).
+A model is a pure function of its params, and params are a pure function of (category, generation, split,
+index) through a seeded numpy Generator. A splits file stores the params of every model, so loading never
+re-samples: the committed files are the source of truth and regenerating one is an explicit act (`write_splits`).
+
+Versions keep score sheets comparable: version 1 is the first object set, version 2 draws the cabinets from the
+second-generation generators (broader furniture: more handle styles, leaf mass, tall doors, handles near
+edges) and keeps version 1's chairs and buckets. Every version's levels stay reproducible; `objects=
+"procedural-v1"` / `"procedural-v2"` picks one, plain `"procedural"` the default version.
 """
 from __future__ import annotations
 
@@ -27,8 +32,11 @@ from .urdf import URDF_NAME, ModelSpec, model_files, write_files
 
 SPLITS = ("train", "test")
 SPLIT_SIZES = {"train": 30, "test": 12}
-SPLITS_PATH = Path(__file__).with_name("splits.json")
-SPLITS_VERSION = 1
+SPLITS_VERSIONS = (1, 2)
+DEFAULT_SPLITS_VERSION = 1
+# Which generator generation each splits version draws a category from.
+GENERATIONS = {1: {"cabinet_door": 1, "cabinet_drawer": 1, "chair": 1, "bucket": 1},
+               2: {"cabinet_door": 2, "cabinet_drawer": 2, "chair": 1, "bucket": 1}}
 # Bump when a generator's output changes for the same params, so stale cache entries get rebuilt.
 GENERATOR_VERSION = 1
 BASE_SEED = 2021
@@ -36,6 +44,17 @@ BASE_SEED = 2021
 CATEGORY_SEED = {"cabinet_door": 1, "cabinet_drawer": 2, "chair": 3, "bucket": 4}
 SPLIT_SEED = {"train": 0, "test": 1}
 META_NAME = "meta.json"
+
+
+def check_version(version) -> int:
+    version = DEFAULT_SPLITS_VERSION if version is None else version
+    if version not in SPLITS_VERSIONS:
+        raise ValueError(f"unknown splits version {version!r}; valid versions: {list(SPLITS_VERSIONS)}")
+    return int(version)
+
+
+def splits_path(version=None) -> Path:
+    return Path(__file__).with_name(f"splits_v{check_version(version)}.json")
 
 
 @dataclass(frozen=True)
@@ -52,18 +71,25 @@ class Generator:
 def _cabinet_generator(config: cabinet.CategoryConfig, prefix: str) -> Generator:
     return Generator(
         config.category, prefix, config.train_variations, config.held_out_variations, config.held_out_handle_styles,
-        lambda rng, variation, split, index: cabinet.sample_params(config.category, rng, variation, split, index),
+        lambda rng, variation, split, index: cabinet.sample_params(config.category, rng, variation, split, index,
+                                                                   config.generation),
         lambda model_id, params: cabinet.build(config.category, model_id, params))
 
 
-GENERATORS = {
-    "cabinet_door": _cabinet_generator(cabinet.DOOR_CONFIG, "door"),
-    "cabinet_drawer": _cabinet_generator(cabinet.DRAWER_CONFIG, "drawer"),
-    "chair": Generator("chair", "chair", chair.TRAIN_VARIATIONS, chair.HELD_OUT_VARIATIONS, (),
-                       chair.sample_params, chair.build),
-    "bucket": Generator("bucket", "bucket", bucket.TRAIN_VARIATIONS, bucket.HELD_OUT_VARIATIONS, (),
-                        bucket.sample_params, bucket.build),
+GENERATORS = {  # (category, generation) -> its generator
+    ("cabinet_door", 1): _cabinet_generator(cabinet.DOOR_CONFIG, "door"),
+    ("cabinet_drawer", 1): _cabinet_generator(cabinet.DRAWER_CONFIG, "drawer"),
+    ("cabinet_door", 2): _cabinet_generator(cabinet.DOOR_CONFIG_2, "door2"),
+    ("cabinet_drawer", 2): _cabinet_generator(cabinet.DRAWER_CONFIG_2, "drawer2"),
+    ("chair", 1): Generator("chair", "chair", chair.TRAIN_VARIATIONS, chair.HELD_OUT_VARIATIONS, (),
+                            chair.sample_params, chair.build),
+    ("bucket", 1): Generator("bucket", "bucket", bucket.TRAIN_VARIATIONS, bucket.HELD_OUT_VARIATIONS, (),
+                             bucket.sample_params, bucket.build),
 }
+
+
+def generator_of(category: str, version=None) -> Generator:
+    return GENERATORS[(category, GENERATIONS[check_version(version)][category])]
 
 
 # ------------------------------------------------------------------------------------------ names & checks
@@ -79,8 +105,8 @@ def category_of(task: str) -> str:
     return task_spec(task).object_category
 
 
-def model_id_for(category: str, split: str, index: int) -> str:
-    return f"{GENERATORS[category].prefix}-{split}-{index:03d}"
+def model_id_for(category: str, split: str, index: int, version=None) -> str:
+    return f"{generator_of(category, version).prefix}-{split}-{index:03d}"
 
 
 # ------------------------------------------------------------------------------------------ split definitions
@@ -93,68 +119,75 @@ def variation_schedule(generator: Generator, split: str) -> tuple:
     return generator.held_out_variations + generator.train_variations
 
 
-def sample_record(category: str, split: str, index: int) -> dict:
-    generator = GENERATORS[category]
+def sample_record(category: str, split: str, index: int, version=None) -> dict:
+    generation = GENERATIONS[check_version(version)][category]
+    generator = generator_of(category, version)
     schedule = variation_schedule(generator, split)
     variation = schedule[index % len(schedule)]
-    rng = np.random.default_rng([BASE_SEED, CATEGORY_SEED[category], SPLIT_SEED[split], index])
-    params = generator.sample(rng, variation, split, index)
-    return {"model_id": model_id_for(category, split, index), "variation": variation, "params": params}
+    # The first generation's seeds stay as they were, so its records are reproduced exactly.
+    seed = [BASE_SEED, CATEGORY_SEED[category], SPLIT_SEED[split], index] + ([generation] if generation > 1 else [])
+    params = generator.sample(np.random.default_rng(seed), variation, split, index)
+    return {"model_id": model_id_for(category, split, index, version), "variation": variation, "params": params}
 
 
-def build_splits(sizes: dict | None = None) -> dict:
+def build_splits(version=None, sizes: dict | None = None) -> dict:
+    version = check_version(version)
     sizes = sizes or SPLIT_SIZES
     tasks = {}
     for task, category in ((spec.name, spec.object_category) for spec in TASKS.values()):
-        generator = GENERATORS[category]
+        generator = generator_of(category, version)
         entry = {"category": category, "held_out_variations": list(generator.held_out_variations),
                  "held_out_handle_styles": list(generator.held_out_handle_styles)}
         for split in SPLITS:
-            entry[split] = [sample_record(category, split, i) for i in range(sizes[split])]
+            entry[split] = [sample_record(category, split, i, version) for i in range(sizes[split])]
         tasks[task] = entry
-    return {"version": SPLITS_VERSION, "tasks": tasks}
+    return {"version": version, "tasks": tasks}
 
 
-def write_splits(path: Path = SPLITS_PATH) -> Path:
-    _atomic_write_text(Path(path), json.dumps(build_splits(), indent=1, sort_keys=True) + "\n")
+def write_splits(version=None) -> Path:
+    path = splits_path(version)
+    _atomic_write_text(path, json.dumps(build_splits(version), indent=1, sort_keys=True) + "\n")
     load_splits.cache_clear()
-    return Path(path)
+    return path
 
 
 @lru_cache(maxsize=None)
-def load_splits(path: Path = SPLITS_PATH) -> dict:
-    if not Path(path).exists():
-        raise FileNotFoundError(f"{path} is missing; regenerate it with `python tools/make_objects.py --write-splits`")
-    data = json.loads(Path(path).read_text())
-    if data.get("version") != SPLITS_VERSION:
-        raise ValueError(f"{path} has version {data.get('version')}, expected {SPLITS_VERSION}")
+def load_splits(version=None) -> dict:
+    version = check_version(version)
+    path = splits_path(version)
+    if not path.exists():
+        raise FileNotFoundError(f"{path} is missing; regenerate it with `python tools/make_objects.py --write-splits "
+                                f"--splits-version {version}`")
+    data = json.loads(path.read_text())
+    if data.get("version") != version:
+        raise ValueError(f"{path} has version {data.get('version')}, expected {version}")
     return data
 
 
-def category_splits(category: str) -> dict:
-    """The splits.json entry of an object category: every task with that category draws from the same models."""
-    for entry in load_splits()["tasks"].values():
+def category_splits(category: str, version=None) -> dict:
+    """A splits file's entry of an object category: every task with that category draws from the same models."""
+    for entry in load_splits(check_version(version))["tasks"].values():
         if entry["category"] == category:
             return entry
-    raise ValueError(f"{SPLITS_PATH.name} has no split of category {category!r}")
+    raise ValueError(f"{splits_path(version).name} has no split of category {category!r}")
 
 
-def split_records(task: str, split: str) -> list[dict]:
-    return category_splits(category_of(task))[check_split(split)]
+def split_records(task: str, split: str, version=None) -> list[dict]:
+    return category_splits(category_of(task), version)[check_split(split)]
 
 
-def split_model_ids(task: str, split: str) -> list[str]:
-    return [record["model_id"] for record in split_records(task, split)]
+def split_model_ids(task: str, split: str, version=None) -> list[str]:
+    return [record["model_id"] for record in split_records(task, split, version)]
 
 
-def find_record(task: str, split: str, model_id: str) -> dict:
-    records = split_records(task, split)
+def find_record(task: str, split: str, model_id: str, version=None) -> dict:
+    records = split_records(task, split, version)
     for record in records:
         if record["model_id"] == model_id:
             return record
     ids = [r["model_id"] for r in records]
-    raise ValueError(f"unknown model id {model_id!r} for {task_name(task)}/{split}; "
-                     f"valid ids: {ids[0]} .. {ids[-1]} ({len(ids)} models)")
+    raise ValueError(f"unknown model id {model_id!r} for {task_name(task)}/{split} (splits version "
+                     f"{check_version(version)}); valid ids: {ids[0]} .. {ids[-1]} ({len(ids)} models)")
 
 
 # ------------------------------------------------------------------------------------------ building & info
@@ -166,7 +199,8 @@ def params_digest(params: dict) -> str:
 
 def build_record(category: str, record: dict) -> tuple[ModelSpec, dict]:
     """ModelSpec and full info entry of one split record."""
-    spec, extra = GENERATORS[category].build(record["model_id"], record["params"])
+    # one builder per category whatever the generation: a record's params say all it needs
+    spec, extra = generator_of(category, 1).build(record["model_id"], record["params"])
     info = {"scale": 1.0, **extra, "params": record["params"], "variation": record["variation"]}
     return spec, info
 
@@ -177,14 +211,14 @@ def record_files(category: str, record: dict) -> dict[str, str]:
 
 
 @lru_cache(maxsize=None)
-def _split_info_text(task: str, split: str) -> str:
+def _split_info_text(task: str, split: str, version: int) -> str:
     category = category_of(task)
-    infos = {r["model_id"]: build_record(category, r)[1] for r in split_records(task, split)}
+    infos = {r["model_id"]: build_record(category, r)[1] for r in split_records(task, split, version)}
     return json.dumps(infos, indent=1, sort_keys=True) + "\n"
 
 
-def split_info(task: str, split: str) -> dict:
-    return json.loads(_split_info_text(task_name(task), check_split(split)))
+def split_info(task: str, split: str, version=None) -> dict:
+    return json.loads(_split_info_text(task_name(task), check_split(split), check_version(version)))
 
 
 # ------------------------------------------------------------------------------------------ cache
@@ -262,14 +296,17 @@ def generate_model(category: str, record: dict, cache_dir: Path, force: bool = F
     return final
 
 
-def info_path(cache_dir: Path, category: str, split: str) -> Path:
-    return Path(cache_dir) / category / f"info_{category}_{split}.json"
+def info_path(cache_dir: Path, category: str, split: str, version=None) -> Path:
+    generation = GENERATIONS[check_version(version)][category]
+    suffix = f"_g{generation}" if generation > 1 else ""
+    return Path(cache_dir) / category / f"info_{category}_{split}{suffix}.json"
 
 
-def write_split_info(task: str, split: str, cache_dir: Path) -> Path:
+def write_split_info(task: str, split: str, cache_dir: Path, version=None) -> Path:
     """The per-category info file lists every model of the split (it depends on params only)."""
-    path = info_path(cache_dir, category_of(task), split)
-    text = _split_info_text(task_name(task), split)
+    version = check_version(version)
+    path = info_path(cache_dir, category_of(task), split, version)
+    text = _split_info_text(task_name(task), split, version)
     if not path.exists() or path.read_text() != text:
         _atomic_write_text(path, text)
     return path

@@ -1,6 +1,6 @@
 """Parameter sampling helpers shared by the generators.
 
-Sampled values are rounded so the params stored in splits.json are short, human-readable and survive a JSON
+Sampled values are rounded so the params stored in the splits files are short, human-readable and survive a JSON
 round trip exactly.
 """
 from __future__ import annotations

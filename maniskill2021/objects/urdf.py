@@ -19,6 +19,7 @@ class LinkSpec:
     name: str
     origin: tuple[float, float, float]  # link frame position in the model frame at qpos = 0 (never rotated)
     pieces: list[Piece] = field(default_factory=list)
+    density: float | None = None  # kg/m^3 of its pieces' volume; None: no <inertial>, the loader's default density
 
 
 @dataclass
@@ -73,8 +74,47 @@ def _validate(spec: ModelSpec) -> None:
             raise ValueError(f"{spec.name}: joint {joint.name} has unknown type {joint.type}")
 
 
+def mass_properties(pieces: list[Piece], origin, density: float) -> tuple[float, np.ndarray, np.ndarray]:
+    """(mass, centre of mass, 3x3 inertia about it) of convex pieces at `density`, in the frame at `origin`."""
+    mass, first, second = 0.0, np.zeros(3), np.zeros((3, 3))
+    for piece in pieces:
+        vertices = piece.vertices - np.asarray(origin, dtype=float)
+        centre = vertices.mean(axis=0)  # inside the convex piece: every tetrahedron below is positively oriented
+        for a, b, c in vertices[piece.faces]:
+            volume = np.dot(a - centre, np.cross(b - centre, c - centre)) / 6.0
+            corners = np.array([centre, a, b, c])
+            # a tetrahedron's second moment: (sum of outer products + outer product of the sum) / 20
+            moment = volume / 20.0 * (corners.T @ corners + np.outer(corners.sum(0), corners.sum(0)))
+            mass += volume
+            first += volume * corners.mean(axis=0)
+            second += moment
+    com = first / mass
+    second = second - mass * np.outer(com, com)  # about the centre of mass
+    inertia = np.trace(second) * np.eye(3) - second
+    return density * mass, com, density * inertia
+
+
+def _rpy(rotation: np.ndarray) -> np.ndarray:
+    """URDF roll-pitch-yaw (R = Rz(yaw) Ry(pitch) Rx(roll)) of a rotation matrix."""
+    pitch = np.arcsin(-np.clip(rotation[2, 0], -1.0, 1.0))
+    return np.array([np.arctan2(rotation[2, 1], rotation[2, 2]), pitch, np.arctan2(rotation[1, 0], rotation[0, 0])])
+
+
+def _inertial_xml(link: LinkSpec) -> list[str]:
+    mass, com, inertia = mass_properties(link.pieces, link.origin, link.density)
+    # principal axes as the inertial frame: loaders that keep only the diagonal lose nothing
+    moments, axes = np.linalg.eigh(inertia)
+    if np.linalg.det(axes) < 0:
+        axes[:, 0] = -axes[:, 0]
+    ixx, iyy, izz = (repr(round(float(v), 9) + 0.0) for v in moments)
+    return [f'    <inertial><origin xyz="{_vec(com)}" rpy="{_vec(_rpy(axes))}"/><mass value="{_vec([mass])}"/>'
+            f'<inertia ixx="{ixx}" ixy="0" ixz="0" iyy="{iyy}" iyz="0" izz="{izz}"/></inertial>']
+
+
 def _link_xml(link: LinkSpec, colors) -> list[str]:
     lines = [f'  <link name="{link.name}">']
+    if link.density is not None:
+        lines += _inertial_xml(link)
     for piece in link.pieces:
         mesh = f'<geometry><mesh filename="{_mesh_file(link.name, piece.name)}"/></geometry>'
         rgba = _vec(colors[piece.color])

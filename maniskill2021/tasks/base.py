@@ -18,7 +18,7 @@ from mani_skill.utils.structs.types import DefaultMaterialsConfig, SceneConfig, 
 
 from spec2021 import AgentLayout, task_masks
 
-from ..objects import ObjectModel, get_model, split_model_ids
+from ..objects import SOURCES, ObjectModel, get_model, split_model_ids
 from ..robots import agent_class
 from ..robots.agents import BODY_GROUND_IGNORE_BIT
 from . import geometry as geo
@@ -39,7 +39,6 @@ GROUND_COLOR = (0.5, 0.5, 0.5, 1.0)
 GROUND_VISUAL_HALF_SIZE = (50.0, 50.0, 1.0)
 OBS_MODES = ("pointcloud", "rgbd", "state")
 MS3_OBS_MODE = {"pointcloud": "pointcloud", "rgbd": "rgb+depth+segmentation", "state": "state"}
-OBJECT_SOURCES = ("procedural", "partnet")
 STATIC_DT = 1.0 / ENV_STEP_HZ
 SEG_ID_RANGE = 1 << 15
 
@@ -126,8 +125,8 @@ class BaseEnv2021(BaseEnv):
                  reward_mode: str = "dense", **kwargs):
         if obs_mode not in OBS_MODES:
             raise ValueError(f"obs_mode must be one of {OBS_MODES}, got {obs_mode!r}")
-        if objects not in OBJECT_SOURCES:
-            raise ValueError(f"objects must be one of {OBJECT_SOURCES}, got {objects!r}")
+        if objects not in SOURCES:
+            raise ValueError(f"objects must be one of {SOURCES}, got {objects!r}")
         self.split, self.objects = split, objects
         self.model_ids = list(model_ids) if model_ids is not None else split_model_ids(self.TASK, split, objects)
         if not self.model_ids:

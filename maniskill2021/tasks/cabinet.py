@@ -29,6 +29,12 @@ STATIC_MAX_V, STATIC_MAX_ANG_V = 0.1, 1.0
 HANDLE_MASK_MARGIN = 0.003  # metres around each handle shape's box: covers render/point quantization (1 mm)
 HANDLE_SAMPLE_POINTS = 100
 MAX_DOF = 8
+# Second-generation cabinets only (their RNG stream has no 2021 order to keep): on this fraction of the levels
+# whose target has a drawer just above it, that drawer starts pulled out by a fraction in AJAR_EXTENT of its
+# travel, hiding part of the target's handle from the robot's cameras, as a drawer left open would.
+HIDDEN_HANDLE_FRACTION = 0.15
+AJAR_EXTENT = (0.35, 0.6)
+ABOVE_LATERAL = 0.25  # m: a front counts as above the target when its handle is this close sideways
 
 
 class OpenCabinetEnv(BaseEnv2021):
@@ -93,8 +99,14 @@ class OpenCabinetEnv(BaseEnv2021):
                 joint.set_friction(friction)
                 joint.set_drive_properties(0.0, damping, 3.4e38)
                 joint.set_drive_velocity_target(0.0)
+        qpos = self._lower.astype(np.float32)
+        self.ajar_joint = None
+        above = self._drawer_above_target() if self._model.info.get("generation", 1) >= 2 else None
+        if above is not None and rng.uniform() < HIDDEN_HANDLE_FRACTION:
+            self.ajar_joint, k = above, self._active.index(above)
+            qpos[k] = self._lower[k] + rng.uniform(*AJAR_EXTENT) * (self._upper[k] - self._lower[k])
         self._cab.set_root_pose(self._cabinet_pose)
-        self._cab.set_qpos(self._lower.astype(np.float32))
+        self._cab.set_qpos(qpos)
         self._cab.set_qvel(np.zeros(self._cab.dof, dtype=np.float32))
         self.target_qpos = self._lower[self.target_index] + OPEN_EXTENT * (self._upper[self.target_index] - self._lower[self.target_index])
         self._handle_boxes = geo.named_shape_boxes(self.target_link.entity, "handle", HANDLE_MASK_MARGIN)
@@ -103,6 +115,23 @@ class OpenCabinetEnv(BaseEnv2021):
         self._static = StaticTracker(STATIC_MAX_V, STATIC_MAX_ANG_V)
         base_xy = PLACEMENT_CENTER + dist * np.array([math.cos(theta), math.sin(theta)])
         return base_xy, theta - math.pi + perturb
+
+    def _drawer_above_target(self):
+        """The drawer whose handle is the nearest one above the target's, roughly in line with it; or None."""
+        fronts = {entry["link"]: entry for entry in self._model.info["target_links"] + self._model.info["other_links"]}
+        # the simulator's names carry the scene and articulation as a prefix of the URDF's; the root link is "base"
+        prefix = self._cab.links[0].name.removesuffix("base")
+        target = fronts.get(self.target_link.name.removeprefix(prefix))
+        if target is None:
+            return None
+        tz, ty = target["handle_center"][2], target["handle_center"][1]
+        above = [(entry["handle_center"][2] - tz, entry["joint"]) for entry in fronts.values()
+                 if entry["type"] == "prismatic" and entry["handle_center"][2] > tz
+                 and abs(entry["handle_center"][1] - ty) < ABOVE_LATERAL]
+        if not above:
+            return None
+        name = min(above)[1]
+        return next(joint for joint in self._active if joint.name.removeprefix(prefix) == name)
 
     def _static_trackers(self):
         return [(self._static, self.target_link.entity_pose)] if hasattr(self, "_static") else []
@@ -175,9 +204,13 @@ _CABINET_CARD = """
 {target}    - per joint, a friction uniform in JOINT_FRICTION [0.05, 0.15] and a damping uniform in JOINT_DAMPING
       [5, 20] (drive stiffness 0, velocity target 0): every joint draws, fixed ones too, to keep the 2021 stream,
       and only the movable ones get the values.
+    - second-generation cabinets only (`objects="procedural-v2"`), after every draw above: if a drawer's handle
+      is the nearest above the target's (within ABOVE_LATERAL 0.25 m sideways), with probability
+      HIDDEN_HANDLE_FRACTION (0.15) that drawer starts pulled out by a fraction uniform in AJAR_EXTENT
+      [0.35, 0.6] of its travel, hiding part of the target's handle from the cameras (`env.unwrapped.ajar_joint`).
     Not randomised: the cabinet's root is fixed at the origin with yaw 0, lifted so that its lowest point (every
-    joint at its lower limit) is at z = 0; every joint starts at its lower limit with zero velocity; the cabinet
-    and the ground have friction CABINET_FRICTION (1.0).
+    joint at its lower limit) is at z = 0; every other joint starts at its lower limit with zero velocity; the
+    cabinet and the ground have friction CABINET_FRICTION (1.0).
 
     **Success Conditions:**
     `evaluate()` reports, at every env step:
