@@ -266,3 +266,51 @@ def test_grasp_depth_centres_pads_on_thin_bars_and_pinches_knob_rims():
     assert cab.grasp_depth(thin_bar) < 0  # tip in front of the outer surface so the pads cover the bar
     assert 0 < cab.grasp_depth(thick_bar) <= 0.008
     assert cab.grasp_depth(knob) == 0.0
+
+
+# -------------------------------------------------------------------------------------- flush pulls (hook)
+
+
+def flush_pull_obs(hole_z=(0.58, 0.62), hole_y=(-0.06, 0.06), spacing=0.006):
+    """A front face at x = -0.3 with a hole, and the pocket's back 3 cm behind it (seen through the hole, lower
+    part only, as the cameras look down into it)."""
+    obs = make_obs()
+    ys, zs = np.arange(-0.35, 0.35, spacing), np.arange(0.45, 0.75, spacing)
+    grid = np.array([(y, z) for y in ys for z in zs])
+    in_hole = (grid[:, 0] > hole_y[0]) & (grid[:, 0] < hole_y[1]) & (grid[:, 1] > hole_z[0]) & (grid[:, 1] < hole_z[1])
+    face = np.column_stack([np.full((~in_hole).sum(), -0.3), grid[~in_hole]])
+    seen = grid[in_hole & (grid[:, 1] < hole_z[0] + 0.012)]
+    pocket = np.column_stack([np.full(len(seen), -0.27), seen])
+    obs.xyz = np.vstack([face, pocket]).astype(np.float32)
+    obs.seg = np.zeros((len(obs.xyz), 3), dtype=bool)
+    obs.seg[:, 1] = True
+    obs.seg[len(face):, 0] = True
+    obs.rgb = np.zeros_like(obs.xyz)
+    return obs
+
+
+def test_flush_pull_is_seen_as_a_hole_and_hooked_with_closed_fingers():
+    mem = {}
+    assert cab.perceive(flush_pull_obs(), mem)
+    assert mem["hook"] is not None and np.allclose(mem["hook"], [0, 0, 1])  # a horizontal hole: hook up
+    est = mem["handle"]
+    assert est.center[2] == pytest.approx(0.60, abs=0.008)  # the hole's middle, not the pocket part seen
+    assert est.extent_z == pytest.approx(0.04, abs=0.013) and est.extent_t == pytest.approx(0.12, abs=0.013)
+    assert mem["grasp"][0] == pytest.approx(-0.27 + cab.GRASP.hook_insert, abs=0.002)  # inside the pocket
+    assert abs(mem["rot"][1, 1]) == pytest.approx(1.0, abs=1e-3)  # closed fingers lie along the hole
+    assert cab.finger_command(mem) == -1.0
+    plan = cab.make_drawer_plan()
+    action = plan.act(flush_pull_obs())
+    assert action[SINGLE_ARM_ACTION.fingers("right")] == pytest.approx(-1.0)
+
+
+def test_protruding_handle_is_not_hooked():
+    mem = {}
+    cab.perceive(make_obs(), mem)
+    assert mem["hook"] is None and cab.finger_command(mem) == 1.0
+
+
+def test_largest_gap_needs_both_sides_and_width():
+    assert cp.largest_gap(np.array([0.0, 0.01, 0.06, 0.07]), 0.03, 0.03, 0.012) == pytest.approx((0.01, 0.06))
+    assert cp.largest_gap(np.array([0.0, 0.01, 0.02]), 0.05, 0.01, 0.012) is None  # nothing above
+    assert cp.largest_gap(np.array([0.0, 0.005, 0.01]), 0.005, 0.03, 0.012) is None  # no gap wide enough

@@ -34,7 +34,7 @@ class HandleGeometry:
     lever_post_ratio: float = 0.9  # lever post radius relative to the lever's radius
     bow_leg_fraction: float = 0.25  # each slanted leg of a bow spans this fraction of its length
     recess_back: float = 0.015  # depth of a flush pull's pocket behind the panel's back face
-    recess_hook: float = 0.02  # how far the pocket reaches past the hole behind the lip
+    recess_hook: float = 0.03  # how far the pocket reaches past the hole behind the lip (room for two fingertips)
     recess_rim: float = 0.004  # the pocket's wall thickness
 
 

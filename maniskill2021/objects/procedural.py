@@ -38,7 +38,7 @@ DEFAULT_SPLITS_VERSION = 1
 GENERATIONS = {1: {"cabinet_door": 1, "cabinet_drawer": 1, "chair": 1, "bucket": 1},
                2: {"cabinet_door": 2, "cabinet_drawer": 2, "chair": 1, "bucket": 1}}
 # Bump when a generator's output changes for the same params, so stale cache entries get rebuilt.
-GENERATOR_VERSION = 1
+GENERATOR_VERSION = 2
 BASE_SEED = 2021
 # Fixed codes rather than hash(): Python salts string hashes per process.
 CATEGORY_SEED = {"cabinet_door": 1, "cabinet_drawer": 2, "chair": 3, "bucket": 4}

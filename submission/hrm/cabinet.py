@@ -62,6 +62,17 @@ class GraspTuning:
     backoff_distance: float = 0.08
     backoff_steps: tuple[int, int] = (3, 12)  # at least, at most
     backoff_tolerance: float = 0.02
+    # Flush pulls: handle points behind the front face by more than this mean a pocket, not a handle to close on;
+    # the closed fingertips go this far into the pocket, then across behind the lip by half the hole plus hook_reach.
+    recess_margin: float = 0.004
+    hook_insert: float = 0.009
+    hook_reach: float = 0.018
+    hook_press: float = 0.03  # while pulling, the hook's target stays this far past the lip: it presses on it
+    hook_tolerance: float = 0.004
+    # a hole's narrow side leaves the closed fingers a few millimetres and is measured to about a centimetre from
+    # the start pose: each retry shifts the insertion across it (along the hook direction)
+    hook_retry_offsets: tuple[float, ...] = (0.0, -0.009, 0.009, -0.018)
+    hook_steps: int = 15
 
 
 @dataclass(frozen=True)
@@ -117,10 +128,50 @@ def grasp_depth(est: cp.HandleEstimate, tuning: GraspTuning = GRASP) -> float:
     return float(np.clip(radius - tuning.pad_length / 2 + tuning.pad_clearance, *tuning.depth_range))
 
 
+def hook_direction(est: cp.HandleEstimate, lateral: np.ndarray) -> np.ndarray:
+    """Across a flush pull's hole, toward where its pocket reaches behind the lip: up for a horizontal hole; for a
+    vertical one (a door's) toward the hinge, set once the door's geometry is known (`estimate_door_geometry`)."""
+    return cp.UP.copy() if not est.vertical else lateral.copy()
+
+
+def hook_travel(memory: dict, tuning: GraspTuning = GRASP) -> float:
+    est = memory["handle"]
+    across = est.extent_t if memory["hook"] @ cp.UP < 0.5 else est.extent_z
+    return 0.5 * across + tuning.hook_reach
+
+
+def grasp_target(est: cp.HandleEstimate, normal: np.ndarray, memory: dict, tuning: GraspTuning = GRASP) -> np.ndarray:
+    """Fingertip centre for a grasp: around the bar, or inside a flush pull's pocket."""
+    depth = tuning.hook_insert if memory.get("hook") is not None else grasp_depth(est, tuning)
+    return est.center - depth * normal
+
+
+def finger_command(memory: dict) -> float:
+    """Open to grasp a handle; closed, as one slab, to hook a flush pull."""
+    return -1.0 if memory.get("hook") is not None else 1.0
+
+
 def set_base_target(memory: dict, grasp: np.ndarray, tuning: GraspTuning = GRASP) -> None:
     """Where the base stands (and the lift height) to have the grasp point at the comfortable reach."""
     memory["base_xy"] = grasp[:2] - (rot_z(memory["yaw_t"]) @ np.asarray(tuning.reach))[:2]
     memory["lift"] = float(np.clip(grasp[2] - tuning.shoulder_z, *tuning.lift_range))
+
+
+def observe_handle(obs: Observation, normal: np.ndarray, tuning: GraspTuning = GRASP) -> tuple[cp.HandleEstimate, bool]:
+    """The handle seen along `normal`, and whether it is a flush pull (its points lie behind the front face: a
+    pocket seen through a hole). A flush pull's estimate is its hole in the face (the cameras, looking down into
+    the pocket, see only its lower part), at the depth of the pocket's front."""
+    est = cp.estimate_handle(obs.points("handle"), normal)
+    link = door_link_points(obs)
+    face = cp.local_front_depth(link, est.center, normal)
+    if face is None or est.outer_depth >= face - tuning.recess_margin:
+        return est, False
+    hole = cp.estimate_hole(link, est, normal, face)
+    if hole is None:
+        return est, True
+    center, width, height = hole
+    center = center + (est.outer_depth - face) * normal
+    return cp.HandleEstimate(center, est.outer_depth, width, height, height > 1.3 * width, est.n_points), True
 
 
 def perceive(obs: Observation, memory: dict, tuning: GraspTuning = GRASP) -> bool:
@@ -129,10 +180,13 @@ def perceive(obs: Observation, memory: dict, tuning: GraspTuning = GRASP) -> boo
     if len(handle) < 3:
         return False
     normal = cp.front_normal(door_link_points(obs), handle, obs.base_xy)
-    est = cp.estimate_handle(handle, normal)
+    est, hooking = observe_handle(obs, normal, tuning)
     lateral = cp.lateral_axis(normal)
-    opening_axis = lateral if est.vertical else cp.UP
-    grasp = est.center - grasp_depth(est, tuning) * normal
+    # a grasp opens across the handle; a hook's closed fingers lie along the hole (their width, not their
+    # stacked thickness, has to pass the hole's narrow side)
+    opening_axis = lateral if est.vertical != hooking else cp.UP
+    memory["hook"] = hook_direction(est, lateral) if hooking else None
+    grasp = grasp_target(est, normal, memory, tuning)
     yaw_t = math.atan2(-normal[1], -normal[0])
     hand_ref = rot_z(yaw_t - obs.yaw) @ obs.hand_pose(SIDE)[:3, :3]  # the current hand turned to face the front
     memory.update(normal=normal, lateral=lateral, handle=est, grasp=grasp, yaw_t=yaw_t,
@@ -144,11 +198,10 @@ def perceive(obs: Observation, memory: dict, tuning: GraspTuning = GRASP) -> boo
 def reaim_at_handle(ctx: Context, tuning: GraspTuning = GRASP) -> None:
     """After a back-off: the handle where it is seen now (the drawer may have moved), same front normal."""
     obs, memory = ctx.obs, ctx.memory
-    handle = obs.points("handle")
-    if len(handle) >= 3:
-        est = cp.estimate_handle(handle, memory["normal"])
+    if len(obs.points("handle")) >= 3:
+        est, _ = observe_handle(obs, memory["normal"], tuning)
         memory["handle"] = est
-        memory["grasp"] = est.center - grasp_depth(est, tuning) * memory["normal"]
+        memory["grasp"] = grasp_target(est, memory["normal"], memory, tuning)
     set_base_target(memory, memory["grasp"], tuning)
 
 
@@ -162,7 +215,10 @@ def estimate_door_geometry(ctx: Context) -> None:
     cross = hinge_to_edge[0] * memory["normal"][1] - hinge_to_edge[1] * memory["normal"][0]
     memory["door_sign"] = 1.0 if cross > 0 else -1.0
     memory["theta_grasp"] = 0.0
-    memory.update(normal0=memory["normal"].copy(), rot0=memory["rot"].copy(), yaw0=memory["yaw_t"], grasp0=memory["grasp"].copy())
+    if memory.get("hook") is not None and memory["handle"].vertical:  # a door's flush pull hooks toward the hinge
+        memory["hook"] = door.hinge_sign * memory["lateral"]
+    memory.update(normal0=memory["normal"].copy(), rot0=memory["rot"].copy(), yaw0=memory["yaw_t"], grasp0=memory["grasp"].copy(),
+                  hook0=None if memory.get("hook") is None else memory["hook"].copy())
 
 
 def reaim_at_door_handle(ctx: Context, tuning: GraspTuning = GRASP, door_tuning: DoorTuning = DOOR) -> None:
@@ -180,13 +236,14 @@ def reaim_at_door_handle(ctx: Context, tuning: GraspTuning = GRASP, door_tuning:
     memory["lateral"] = cp.lateral_axis(memory["normal"])
     memory["rot"] = turn @ memory["rot0"]
     memory["yaw_t"] = memory["yaw0"] + sign * theta
+    if memory.get("hook0") is not None:
+        memory["hook"] = turn @ memory["hook0"]
     memory["grasp"] = hinge + turn @ (memory["grasp0"] - hinge)
     memory["grasp"][2] = memory["grasp0"][2]
     memory["theta_grasp"] = theta
-    handle = obs.points("handle")
-    if len(handle) >= 3:
-        est = cp.estimate_handle(handle, memory["normal"])
-        candidate = est.center - grasp_depth(est, tuning) * memory["normal"]
+    if len(obs.points("handle")) >= 3:
+        est, _ = observe_handle(obs, memory["normal"], tuning)
+        candidate = grasp_target(est, memory["normal"], memory, tuning)
         if np.linalg.norm(candidate - memory["grasp"]) < door_tuning.regrasp_match:
             memory["grasp"] = candidate
     set_base_target(memory, memory["grasp"], tuning)
@@ -196,7 +253,11 @@ def reaim_at_door_handle(ctx: Context, tuning: GraspTuning = GRASP, door_tuning:
 
 
 def grasp_point(memory: dict) -> np.ndarray:
-    return memory["grasp"] - memory.get("extra_depth", 0.0) * memory["normal"]
+    """The grasp target of this attempt: deeper or shallower for a handle, shifted across a flush pull's hole."""
+    point = memory["grasp"] - memory.get("extra_depth", 0.0) * memory["normal"]
+    if memory.get("hook") is not None:
+        point = point + memory.get("extra_offset", 0.0) * memory["hook"]
+    return point
 
 
 def hold_base_and_lift(ctx: Context, action: np.ndarray) -> tuple[float, float, float]:
@@ -215,8 +276,9 @@ def retry_grasp(ctx: Context, task: SubTask, why: str, tuning: GraspTuning = GRA
         ctx.goto("HoldStill", task.failure)
     else:
         memory["extra_depth"] = tuning.retry_depths[min(memory["retries"], len(tuning.retry_depths) - 1)]
+        memory["extra_offset"] = tuning.hook_retry_offsets[min(memory["retries"], len(tuning.hook_retry_offsets) - 1)]
         ctx.goto("Backoff", f"retry {memory['retries']}: {why}")
-    return ctx.zeros(1.0)
+    return ctx.zeros(finger_command(memory))
 
 
 class GraspStep(SubTask):
@@ -264,7 +326,7 @@ class Backoff(GraspStep):
         if self.target is None:
             hand = obs.hand_pose(SIDE)
             self.target = (obs.tip_center(SIDE) - self.tuning.backoff_distance * hand[:3, 2], hand[:3, :3].copy())
-        action = ctx.zeros(1.0)
+        action = ctx.zeros(finger_command(ctx.memory))
         error = arm_servo(obs, ctx.layout, action, SIDE, *self.target)
         least, most = self.tuning.backoff_steps
         if self.steps >= least and (error < self.tuning.backoff_tolerance or self.steps >= most):
@@ -278,7 +340,7 @@ class Approach(GraspStep):
 
     def act(self, ctx):
         obs, memory, tuning = ctx.obs, ctx.memory, self.tuning
-        action = ctx.zeros(1.0)
+        action = ctx.zeros(finger_command(ctx.memory))
         xy_error, yaw_error, lift_error = hold_base_and_lift(ctx, action)
         waiting = np.asarray(tuning.reach) - np.array([tuning.pre_grasp + tuning.approach_extra, 0.0, 0.0])
         world = obs.base_transform()[:3, :3] @ waiting
@@ -296,7 +358,7 @@ class PreGrasp(GraspStep):
 
     def act(self, ctx):
         memory, tuning = ctx.memory, self.tuning
-        action = ctx.zeros(1.0)
+        action = ctx.zeros(finger_command(ctx.memory))
         hold_base_and_lift(ctx, action)
         error = arm_servo(ctx.obs, ctx.layout, action, SIDE, grasp_point(memory) + tuning.pre_grasp * memory["normal"], memory["rot"])
         position_tol, rotation_tol = tuning.pregrasp_tolerance
@@ -324,7 +386,7 @@ class Insert(GraspStep):
 
     def act(self, ctx):
         obs, memory, tuning = ctx.obs, ctx.memory, self.tuning
-        action = ctx.zeros(1.0)
+        action = ctx.zeros(finger_command(ctx.memory))
         hold_base_and_lift(ctx, action)
         error = arm_servo(obs, ctx.layout, action, SIDE, grasp_point(memory), memory["rot"], max_speed=tuning.insert_speed)
         stalled = self.steps >= tuning.insert_settle[2] and self.tip_settled(obs)
@@ -334,11 +396,35 @@ class Insert(GraspStep):
         return action
 
 
+class HookBehindLip(GraspStep):
+    """Flush pulls only: from inside the pocket, move the closed fingertips across, behind the panel's lip."""
+
+    def reset(self):
+        super().reset()
+        self.target = None
+
+    def act(self, ctx):
+        obs, memory, tuning = ctx.obs, ctx.memory, self.tuning
+        if memory.get("hook") is None:
+            return None
+        if self.target is None:
+            self.target = memory["hold_target"] + hook_travel(memory, tuning) * memory["hook"]
+        action = ctx.zeros(-1.0)
+        hold_base_and_lift(ctx, action)
+        error = arm_servo(obs, ctx.layout, action, SIDE, self.target, memory["rot"], max_speed=tuning.insert_speed)
+        if error < tuning.hook_tolerance or self.steps >= tuning.hook_steps:
+            memory["hold_target"] = obs.tip_center(SIDE)
+            return self.finish_after(action)
+        return action
+
+
 class Close(GraspStep):
-    """Squeeze in place; a hand that closed on nothing is a retry."""
+    """Squeeze in place; a hand that closed on nothing is a retry. (A hooked flush pull has nothing to close on.)"""
 
     def act(self, ctx):
         memory = ctx.memory
+        if memory.get("hook") is not None:
+            return None
         action = ctx.zeros(1.0)
         action[ctx.layout.fingers(SIDE)] = -1.0
         hold_base_and_lift(ctx, action)
@@ -350,7 +436,11 @@ class Close(GraspStep):
         return action
 
 
-def slipped(obs: Observation, tuning: GraspTuning = GRASP) -> bool:
+def slipped(obs: Observation, memory: dict, tuning: GraspTuning = GRASP) -> bool:
+    """Fingers closed past the handle: the grasp was lost (a hook keeps its fingers closed, so only the motion
+    checks of the opening steps can tell it slipped)."""
+    if memory.get("hook") is not None:
+        return False
     return bool(np.min(obs.finger_qpos(SIDE)) < tuning.finger_closed * tuning.slip_finger_fraction)
 
 
@@ -402,20 +492,25 @@ class PullDrawer(OpeningMotion):
         action[layout.base_forward] += forward / 0.5
         action[layout.base_left] += left / 0.5
         base_tf = obs.base_transform()
-        arm_servo(obs, layout, action, SIDE, base_tf[:3, :3] @ start["tip_b"] + base_tf[:3, 3], base_tf[:3, :3] @ start["rot_b"])
+        # a hook pulls by pressing into the lip (friction), so its target stays past where it stopped
+        press = self.grasp.hook_press * memory["hook"] if memory.get("hook") is not None else 0.0
+        arm_servo(obs, layout, action, SIDE, base_tf[:3, :3] @ start["tip_b"] + base_tf[:3, 3] + press, base_tf[:3, :3] @ start["rot_b"])
         front = cp.front_depth(door_link_points(obs), None, normal)
         opening = (front - start["front"]) if front is not None else None
         hand_travel = float((obs.tip_center(SIDE) - start["tip"]) @ normal)
         self.history.append(opening if opening is not None else hand_travel)
         memory["opening"] = self.history[-1]
-        if slipped(obs, self.grasp) or (opening is not None and hand_travel - opening > tuning.slip_gap):
+        if slipped(obs, memory, self.grasp) or (opening is not None and hand_travel - opening > tuning.slip_gap):
             if opening is not None and opening > 0.0:
                 memory["grasp"] = memory["grasp"] + opening * normal
-            return retry_grasp(ctx, self, "slipped while pulling", self.grasp)
+            return retry_grasp(ctx, self, slip_reason(memory), self.grasp)
         history, window = self.history, tuning.stall_window
         at_limit = (step > tuning.min_steps and len(history) > window and history[-1] - history[-1 - window] < tuning.stall_progress
                     and history[-1] > tuning.stall_min_opening)
         if at_limit or step > tuning.max_steps:
+            # why the pull ended: reported by the evaluator only if the episode then fails
+            self.failure = (f"the drawer stopped at {history[-1]:.3f} m (taken for its limit)" if at_limit
+                            else f"out of pull steps at {history[-1]:.3f} m")
             return None
         return np.clip(action, -1, 1)
 
@@ -455,20 +550,32 @@ class SwingDoor(OpeningMotion):
         base_xy = target_xy - (rot_z(base_yaw) @ np.asarray(self.grasp.reach))[:2]
         base_servo(obs, layout, action, base_xy, base_yaw, gain=tuning.base_gain, yaw_gain=tuning.base_gain)
         lift_servo(obs, layout, action, memory["lift"])
-        arm_servo(obs, layout, action, SIDE, np.r_[target_xy, start["z"]], rot_z(sign * command) @ start["rot"])
-        if slipped(obs, self.grasp) or abs(radius - radius0) > tuning.slip_radius:
-            if theta > tuning.slow_from:  # torn off at (or near) the limit: let go and stay still
+        press = 0.0 if memory.get("hook") is None else self.grasp.hook_press * rot_z(sign * swung) @ memory["hook"]
+        arm_servo(obs, layout, action, SIDE, np.r_[target_xy, start["z"]] + press, rot_z(sign * command) @ start["rot"])
+        if slipped(obs, memory, self.grasp) or abs(radius - radius0) > tuning.slip_radius:
+            history, window = self.history, tuning.stall_window
+            halted = len(history) > window and history[-1] - history[-1 - window] < tuning.stall_progress
+            if theta > tuning.slow_from and halted:  # torn off at the limit, the leaf stopped: let go, stay still
                 memory["finger_hold"] = 1.0
+                self.failure = f"the grasp came off at {theta:.2f} rad, the leaf stopped there: let go"
                 return None
-            return retry_grasp(ctx, self, "slipped while pulling", self.grasp)
+            return retry_grasp(ctx, self, slip_reason(memory), self.grasp)
         memory["theta_pull"] = theta
         history, window = self.history, tuning.stall_window
         step = self.steps + 1
         stalled = (step > tuning.min_steps and len(history) > window and history[-1] - history[-1 - window] < tuning.stall_progress
                    and theta > tuning.stall_min_angle)
         if theta >= tuning.goal - tuning.goal_margin or stalled or step > tuning.max_steps:
+            # why the swing ended: reported by the evaluator only if the episode then fails
+            self.failure = (f"the leaf stopped at {theta:.2f} rad (taken for its limit)" if stalled
+                            else f"swung to {theta:.2f} rad, the goal" if step <= tuning.max_steps
+                            else f"out of swing steps at {theta:.2f} rad")
             return None
         return np.clip(action, -1, 1)
+
+
+def slip_reason(memory: dict) -> str:
+    return "the hook slipped out of the pull while pulling" if memory.get("hook") is not None else "slipped while pulling"
 
 
 class HoldStill(SubTask):
@@ -481,7 +588,7 @@ class HoldStill(SubTask):
 def grasp_steps(then: Optional[Callable[[Context], None]] = None, reaim: Callable[[Context], None] = reaim_at_handle,
                 tuning: GraspTuning = GRASP) -> list[SubTask]:
     return [Perceive(tuning, then), Backoff(tuning, reaim), Approach(tuning), PreGrasp(tuning), Insert(tuning),
-            Close(tuning)]
+            HookBehindLip(tuning), Close(tuning)]
 
 
 def make_drawer_plan() -> Plan:

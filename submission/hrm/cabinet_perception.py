@@ -101,6 +101,65 @@ def estimate_handle(handle_pts: np.ndarray, n: np.ndarray) -> HandleEstimate:
     return HandleEstimate(center, outer, ext_t, ext_z, bool(vertical), len(pts))
 
 
+def local_front_depth(link_pts: np.ndarray, center: np.ndarray, n: np.ndarray, radius: float = 0.12) -> float | None:
+    """Depth along n of the front face around `center` (within `radius` in the face plane): a face fitted over a
+    whole tall leaf tilts by a few degrees, which over its width is more than a shallow handle's depth."""
+    pts = subsample(link_pts)
+    offset = pts - center
+    in_plane = offset - np.outer(offset @ n, n)
+    near = pts[np.linalg.norm(in_plane, axis=1) < radius]
+    if len(near) < 10:
+        return None
+    return float(np.percentile(near @ n, 97))
+
+
+def largest_gap(values: np.ndarray, around: float, reach: float, min_gap: float) -> tuple[float, float] | None:
+    """The widest gap between consecutive samples that overlaps [around - reach, around + reach], if it is wider
+    than min_gap and closed on both sides."""
+    values = np.sort(np.asarray(values, dtype=np.float64))
+    if len(values) < 2:
+        return None
+    low, high = values[:-1], values[1:]
+    overlaps = (high > around - reach) & (low < around + reach)
+    if not overlaps.any():
+        return None
+    widths = np.where(overlaps, high - low, -np.inf)
+    k = int(np.argmax(widths))
+    return (float(low[k]), float(high[k])) if widths[k] >= min_gap else None
+
+
+def estimate_hole(link_pts: np.ndarray, est: HandleEstimate, n: np.ndarray, face: float,
+                  band: float = 0.012, layer: float = 0.008, min_gap: float = 0.012,
+                  reach: float = 0.03) -> tuple[np.ndarray, float, float] | None:
+    """A flush pull's hole in the front face: (centre on the face, lateral width, height), from the face points missing
+    around the pocket seen through it (the pocket alone is seen only in part: the cameras look down into it).
+    None when the face points above and below it do not close the gap."""
+    t = lateral_axis(n)
+    pts = subsample(link_pts)
+    front = pts[pts @ n > face - layer]
+    ct, cz = float(est.center @ t), float(est.center[2])
+    pt, pz = front @ t, front[:, 2]
+    vertical = largest_gap(pz[np.abs(pt - ct) < band], cz, reach, min_gap)
+    if vertical is None:
+        return None
+    mid_z = 0.5 * (vertical[0] + vertical[1])
+    # far away the face is sampled every 1-2 cm: without a closed row, the pocket's own lateral extent stands in
+    lateral = (largest_gap(pt[np.abs(pz - mid_z) < band], ct, reach, min_gap)
+               or (ct - 0.5 * est.extent_t, ct + 0.5 * est.extent_t))
+    # again, each across the other's span: all the face rows (columns) beside the hole, not one sparse line of them
+    vertical = largest_gap(pz[inside(pt, lateral)], mid_z, reach, min_gap) or vertical
+    lateral = largest_gap(pt[inside(pz, vertical)], 0.5 * (lateral[0] + lateral[1]), reach, min_gap) or lateral
+    mid_t, mid_z = 0.5 * (lateral[0] + lateral[1]), 0.5 * (vertical[0] + vertical[1])
+    center = mid_t * t + mid_z * UP + (face - (mid_t * t + mid_z * UP) @ n) * n
+    return center, float(lateral[1] - lateral[0]), float(vertical[1] - vertical[0])
+
+
+def inside(values: np.ndarray, span: tuple[float, float], keep: float = 0.6) -> np.ndarray:
+    """Which values lie in the middle `keep` fraction of span."""
+    middle, half = 0.5 * (span[0] + span[1]), 0.5 * keep * (span[1] - span[0])
+    return np.abs(values - middle) < half
+
+
 def grasp_rotation(n: np.ndarray, opening_axis: np.ndarray, reference: np.ndarray | None = None) -> np.ndarray:
     """Hand rotation (columns x, y, z) with approach z = -n and finger opening y along opening_axis.
 

@@ -47,7 +47,9 @@ class SubTask:
 
     def reset(self) -> None:
         self.steps, self.done = 0, False
-        self.failure: Optional[str] = None  # set when it gives up; the plan stops and records it
+        # why it gave up (or, for an opening motion, why it stopped); the plan keeps the first one, and the
+        # evaluator reports it for an episode that ends unsuccessfully
+        self.failure: Optional[str] = None
         self._last_step = False
 
     def finish_after(self, action: np.ndarray) -> np.ndarray:
