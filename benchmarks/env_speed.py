@@ -1,11 +1,14 @@
 #!/usr/bin/env python
-"""Env speed per task: ms per step (state and pointcloud), reset ms, RSS; and the bare 3-camera render cost.
+"""Env speed per task: ms per step (state and pointcloud), reset ms, RSS; the bare 3-camera render cost; the
+ratio of a point-cloud step to the floor the simulator sets; seconds per evaluated episode.
 
     python benchmarks/env_speed.py [--steps 100] [--resets 5] [--tasks ...] [--out results/bench]
 
 The "bare render" row renders the same three 400x160 cameras (minimal shader, the same two textures read
-back) in a scene holding only the ground, in this same process, so the ratio pointcloud-step / bare-render
-is measured on one machine in one run.
+back) in a scene holding only the ground, in this same process. The floor of a point-cloud step is the same
+env's state-mode step (physics and task logic) plus that bare render; "pc / floor" is the point-cloud step over
+it, per task, all measured on one machine in one run. "s / episode" is one HRM episode (level 1000, point
+clouds, `UserPolicy` included) timed end to end.
 """
 from __future__ import annotations
 
@@ -96,12 +99,28 @@ def reset_times(env, n: int) -> tuple[list[float], list[float]]:
     return same, switch
 
 
+def episode_seconds(env_id: str) -> float:
+    """Wall time of one evaluated HRM episode (the evaluator's episode runner, level 1000, train objects)."""
+    import maniskill2021
+    from maniskill2021.evaluation import load_policy
+    from maniskill2021.evaluation.episodes import run_episode
+
+    policy = load_policy("hrm", env_id)
+    env = maniskill2021.make(env_id, obs_mode="pointcloud")
+    t = time.perf_counter()
+    run_episode(env, policy, env_id, "train", 1000)
+    seconds = time.perf_counter() - t
+    env.close()
+    return seconds
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=100)
     parser.add_argument("--resets", type=int, default=5)
     parser.add_argument("--tasks", nargs="*", default=list(env_ids()))
     parser.add_argument("--full-robot-visuals", action="store_true", help="render the original robot meshes")
+    parser.add_argument("--no-episodes", dest="episodes", action="store_false", help="skip the timed HRM episode per task")
     parser.add_argument("--out", type=Path, default=Path("results/bench"))
     args = parser.parse_args(argv)
 
@@ -119,17 +138,23 @@ def main(argv=None) -> int:
                          "reset_ms": np.median(same), "reset_new_model_ms": np.median(switch), "rss_mb": rss_mb()})
             env.close()
             print(f"done {env_id} {mode}", file=sys.stderr)
+        state, pc = rows[-2]["median_ms"], rows[-1]["median_ms"]
+        rows[-1]["pc_over_floor"] = pc / (state + rows[0]["median_ms"])
+        if args.episodes:
+            rows[-1]["s_per_episode"] = episode_seconds(env_id)
     pc = [r["median_ms"] for r in rows if r["config"].endswith("pointcloud")]
     ratio = max(pc) / rows[0]["median_ms"]
 
-    header = "| config | step ms median | step ms p90 | reset ms | reset (new model) ms | RSS MB |"
-    lines = [header, "|---|---|---|---|---|---|"]
+    header = "| config | step ms median | step ms p90 | reset ms | reset (new model) ms | RSS MB | pc / floor | s / episode |"
+    lines = [header, "|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        fmt = lambda k, r=r: f"{r[k]:.1f}" if k in r else "-"
-        lines.append(f"| {r['config']} | {fmt('median_ms')} | {fmt('p90_ms')} | {fmt('reset_ms')} | {fmt('reset_new_model_ms')} | {fmt('rss_mb')} |")
+        fmt = lambda k, d=1, r=r: f"{r[k]:.{d}f}" if k in r else "-"
+        lines.append(f"| {r['config']} | {fmt('median_ms')} | {fmt('p90_ms')} | {fmt('reset_ms')} | {fmt('reset_new_model_ms')} "
+                     f"| {fmt('rss_mb')} | {fmt('pc_over_floor', 2)} | {fmt('s_per_episode')} |")
     lines.append("")
-    lines.append(f"slowest pointcloud step / bare render = {ratio:.2f}x; {args.steps} steps per row, "
-                 f"random actions, robot visuals {'full' if args.full_robot_visuals else 'simplified'}")
+    lines.append(f"pc / floor = point-cloud step / (state step + bare render), per task; slowest pointcloud step / bare "
+                 f"render = {ratio:.2f}x; {args.steps} steps per row, random actions, robot visuals "
+                 f"{'full' if args.full_robot_visuals else 'simplified'}")
     table = "\n".join(lines)
     print(table)
     args.out.mkdir(parents=True, exist_ok=True)

@@ -67,7 +67,8 @@ class EpisodeJobRunner:
             if previous is not None:
                 previous.close()
             try:
-                self.env = maniskill2021.make(env_id, obs_mode=obs_mode, split=split,
+                # the 2021 leaderboard read only success: no dense reward is computed for nobody to read it
+                self.env = maniskill2021.make(env_id, obs_mode=obs_mode, split=split, reward_mode="sparse",
                                               objects=cfg.get("objects", "procedural"),
                                               render_mode="rgb_array" if cfg.get("video") else None)
             finally:
