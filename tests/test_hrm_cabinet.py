@@ -314,3 +314,31 @@ def test_largest_gap_needs_both_sides_and_width():
     assert cp.largest_gap(np.array([0.0, 0.01, 0.06, 0.07]), 0.03, 0.03, 0.012) == pytest.approx((0.01, 0.06))
     assert cp.largest_gap(np.array([0.0, 0.01, 0.02]), 0.05, 0.01, 0.012) is None  # nothing above
     assert cp.largest_gap(np.array([0.0, 0.005, 0.01]), 0.005, 0.03, 0.012) is None  # no gap wide enough
+
+
+# -------------------------------------------------------------------------------------- sweeping a door open
+
+
+def test_sweep_points_lie_along_the_opened_leaf_and_behind_it():
+    """The sweep's targets: on the leaf's line turned by the opening angle, `behind` metres off its back face."""
+    plan = cab.make_door_plan()
+    plan.act(make_obs(handle_axis="z", handle_center=(-0.33, -0.3, 0.6)))  # hinge on +y, opens clockwise
+    m = plan.memory
+    sweep = next(t for t in plan.subtasks if isinstance(t, cab.SweepLeaf))
+    hinge = m["door"].hinge
+    closed = sweep.leaf_point(m, 0.0, 0.4, 0.0)
+    assert np.allclose(closed - hinge, [0.0, -0.4], atol=0.02)  # along the closed leaf toward the free edge
+    opened = sweep.leaf_point(m, math.pi / 2, 0.4, 0.0)
+    assert np.allclose(opened - hinge, [-0.4, 0.0], atol=0.02)  # at 90 degrees the leaf points at the robot
+    behind = sweep.leaf_point(m, math.pi / 2, 0.4, 0.05)
+    assert np.allclose(behind - opened, [0.0, -0.05], atol=0.01)  # its back face, away from the hinge side
+
+
+def test_sweep_waits_unless_a_wide_open_leaf_lost_its_grasp():
+    plan = cab.make_door_plan()
+    obs = make_obs(handle_axis="z", handle_center=(-0.33, -0.3, 0.6))
+    plan.act(obs)
+    sweep = next(t for t in plan.subtasks if isinstance(t, cab.SweepLeaf))
+    from submission.hrm.core import Context
+
+    assert sweep(Context(obs, plan.layout, plan.memory, 0, plan.log, plan)) is None and sweep.done

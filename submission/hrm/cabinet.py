@@ -103,6 +103,15 @@ class DoorTuning:
     max_steps: int = 130
     base_gain: float = 4.0
     plausible_angle: tuple[float, float] = (-0.2, 2.2)  # a measured leaf angle outside this is not trusted
+    # sweeping a leaf open from behind once the grasp came off it (SweepLeaf)
+    sweep_from: float = 1.0  # rad: from this opening on, a lost grasp is followed by the sweep instead of a re-grasp
+    sweep_radius: float = 0.7  # push this far out along the leaf, as a fraction of its width
+    sweep_clearance: float = 0.1  # m: round the free edge this far beyond it and off its front face
+    sweep_behind: float = 0.06  # m: off the back face before pushing
+    sweep_press: float = 0.02  # m: the push target lies this far inside the leaf
+    sweep_release_steps: int = 5
+    sweep_waypoint_steps: int = 12
+    sweep_reached: float = 0.03  # m
     regrasp_match: float = 0.08  # a re-seen handle this close to the predicted one replaces it
 
 
@@ -217,7 +226,8 @@ def estimate_door_geometry(ctx: Context) -> None:
     memory["theta_grasp"] = 0.0
     if memory.get("hook") is not None and memory["handle"].vertical:  # a door's flush pull hooks toward the hinge
         memory["hook"] = door.hinge_sign * memory["lateral"]
-    memory.update(normal0=memory["normal"].copy(), rot0=memory["rot"].copy(), yaw0=memory["yaw_t"], grasp0=memory["grasp"].copy(),
+    memory.update(normal0=memory["normal"].copy(), lateral0=memory["lateral"].copy(), rot0=memory["rot"].copy(),
+                  yaw0=memory["yaw_t"], grasp0=memory["grasp"].copy(),
                   hook0=None if memory.get("hook") is None else memory["hook"].copy())
 
 
@@ -559,6 +569,10 @@ class SwingDoor(OpeningMotion):
                 memory["finger_hold"] = 1.0
                 self.failure = f"the grasp came off at {theta:.2f} rad, the leaf stopped there: let go"
                 return None
+            if theta >= tuning.sweep_from:  # open wide enough to push it on from behind: no grip needed
+                memory["sweep_from"] = theta
+                ctx.goto("SweepLeaf", f"{slip_reason(memory)} at {theta:.2f} rad: sweep it open from behind")
+                return ctx.zeros(1.0)
             return retry_grasp(ctx, self, slip_reason(memory), self.grasp)
         memory["theta_pull"] = theta
         history, window = self.history, tuning.stall_window
@@ -576,6 +590,88 @@ class SwingDoor(OpeningMotion):
 
 def slip_reason(memory: dict) -> str:
     return "the hook slipped out of the pull while pulling" if memory.get("hook") is not None else "slipped while pulling"
+
+
+class SweepLeaf(SubTask):
+    """Only after the grasp came off a leaf already open wide: let go, bring the closed hand round the free edge
+    to behind the leaf, and push the leaf's back face on along its arc, hand and base together.
+
+    From about 60 degrees on, the back face of the leaf faces the space in front of the doorway, which the hand
+    reaches in its grasp orientation (fingers toward the cabinet); the push needs no grip."""
+
+    def __init__(self, tuning: DoorTuning = DOOR, grasp: GraspTuning = GRASP):
+        super().__init__()
+        self.tuning, self.grasp = tuning, grasp
+
+    def reset(self):
+        super().reset()
+        self.stage, self.stage_steps, self.theta, self.history = "release", 0, None, []
+
+    def leaf_angle(self, ctx) -> float:
+        memory, tuning = ctx.memory, self.tuning
+        theta = cp.door_angle(door_link_points(ctx.obs), None, memory["door"], memory["normal0"])
+        low, high = tuning.plausible_angle
+        if theta is not None and low < theta < high:
+            self.theta = theta
+        return self.theta if self.theta is not None else memory["sweep_from"]
+
+    def leaf_point(self, memory: dict, theta: float, radius: float, behind: float) -> np.ndarray:
+        """A point `radius` from the hinge along the leaf at `theta`, `behind` metres off its back face."""
+        door, sign = memory["door"], memory["door_sign"]
+        turn = rot_2d(sign * theta)
+        along = turn @ (-door.hinge_sign * memory["lateral0"][:2])
+        out = turn @ memory["normal0"][:2]
+        return door.hinge + radius * along - behind * out
+
+    def act(self, ctx):
+        obs, memory, layout, tuning = ctx.obs, ctx.memory, ctx.layout, self.tuning
+        if "sweep_from" not in memory:
+            return None  # the swing ended by itself
+        theta = self.leaf_angle(ctx)
+        self.history.append(theta)
+        width = memory["door"].width
+        action = ctx.zeros(-1.0)
+        lift_servo(obs, layout, action, memory["lift"])
+        z = memory["grasp0"][2]
+        if self.stage == "release":  # open and pull the hand straight back off the handle
+            action[layout.fingers(SIDE)] = 1.0
+            hand = obs.hand_pose(SIDE)
+            arm_servo(obs, layout, action, SIDE, obs.tip_center(SIDE) - 0.05 * hand[:3, 2], hand[:3, :3])
+            waypoints = []
+        else:
+            beyond = width + tuning.sweep_clearance
+            waypoints = {"round": [self.leaf_point(memory, theta, beyond, -tuning.sweep_clearance),
+                                   self.leaf_point(memory, theta, beyond, tuning.sweep_behind)],
+                         "behind": [self.leaf_point(memory, theta, tuning.sweep_radius * width, tuning.sweep_behind)],
+                         "push": [self.leaf_point(memory, min(theta + tuning.lead, tuning.goal), tuning.sweep_radius * width,
+                                                  -tuning.sweep_press)]}[self.stage]
+        error = np.inf
+        if waypoints:
+            target = waypoints[min(self.stage_steps // tuning.sweep_waypoint_steps, len(waypoints) - 1)]
+            base_xy = target - (rot_z(memory["yaw0"]) @ np.asarray(self.grasp.reach))[:2]
+            base_servo(obs, layout, action, base_xy, memory["yaw0"], gain=tuning.base_gain, yaw_gain=tuning.base_gain)
+            error = arm_servo(obs, layout, action, SIDE, np.r_[target, z], memory["rot0"])
+        self.stage_steps += 1
+        if self.stage == "release":
+            stage_done = self.stage_steps >= tuning.sweep_release_steps
+        elif self.stage == "round":  # its last waypoint reached, or both waypoints' time spent
+            stage_done = self.stage_steps >= 2 * tuning.sweep_waypoint_steps or (
+                self.stage_steps > tuning.sweep_waypoint_steps and error < tuning.sweep_reached)
+        elif self.stage == "behind":
+            stage_done = self.stage_steps >= tuning.sweep_waypoint_steps or error < tuning.sweep_reached
+        else:
+            stage_done = False
+        if stage_done:
+            self.stage = {"release": "round", "round": "behind", "behind": "push"}[self.stage]
+            self.stage_steps = 0
+        window = tuning.stall_window
+        stalled = self.stage == "push" and self.stage_steps > tuning.min_steps and len(self.history) > window and (
+            self.history[-1] - self.history[-1 - window] < tuning.stall_progress)
+        if theta >= tuning.goal - tuning.goal_margin or stalled:
+            self.failure = f"swept the leaf from {memory['sweep_from']:.2f} to {theta:.2f} rad, where it stopped"
+            memory["finger_hold"] = -1.0
+            return None
+        return np.clip(action, -1, 1)
 
 
 class HoldStill(SubTask):
@@ -596,5 +692,5 @@ def make_drawer_plan() -> Plan:
 
 
 def make_door_plan() -> Plan:
-    return Plan(grasp_steps(estimate_door_geometry, reaim_at_door_handle) + [SwingDoor(), HoldStill()],
+    return Plan(grasp_steps(estimate_door_geometry, reaim_at_door_handle) + [SwingDoor(), SweepLeaf(), HoldStill()],
                 SINGLE_ARM_ACTION, idle_fingers=-1.0)
