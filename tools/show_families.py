@@ -14,8 +14,10 @@ from pathlib import Path
 import numpy as np
 
 from maniskill2021.objects import SPLITS, procedural
+from spec2021 import TASKS as REGISTRY
 
-TASKS = ("OpenCabinetDoor-v0", "OpenCabinetDrawer-v0")
+# the tasks whose objects are cabinets (the generators with handle styles and layouts)
+TASKS = tuple(spec.env_id for spec in REGISTRY.values() if spec.object_category.startswith("cabinet"))
 TILE = (320, 240)
 CAMERA_OFFSET = np.array([-1.1, -0.55, 0.45])  # from the handle: in front (the robot's side, -x), left, above
 LABEL_HEIGHT = 18
