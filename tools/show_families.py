@@ -27,7 +27,6 @@ def representatives(task: str, version: int) -> list[tuple[str, str, str]]:
     """(label, split, model id): the first model of each layout, then of each target handle style."""
     chosen, seen = [], set()
     for split in SPLITS:
-        info = procedural.split_info(task, split, version)
         for record in procedural.split_records(task, split, version):
             variation = record["variation"]
             if ("layout", variation) not in seen:
