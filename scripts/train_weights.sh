@@ -12,14 +12,15 @@ RECIPE=weights/recipes/$ENV_ID.json
 WORKERS=${WORKERS:-1}
 # WEIGHTS_OUT=DIR writes the members into another folder (its own manifest.json), e.g. to evaluate before shipping.
 WEIGHTS_OUT=${WEIGHTS_OUT:-weights}
-OUT=demos/$ENV_ID
 [ -f "$RECIPE" ] || { echo "no recipe $RECIPE" >&2; exit 1; }
-recipe() { $PY -c "import json,sys; r=json.load(open('$RECIPE')); print(eval(sys.argv[1], {'r': r}))" "$1"; }
 
-$PY tools/generate_demos.py --env "$ENV_ID" --episodes "$(recipe "r['demos']['episodes']")" \
-    --level-base "$(recipe "r['demos']['level_base']")" --noise "$(recipe "r['demos']['noise']")" \
-    --workers "$WORKERS" --out "$OUT"
-for member in $(recipe "' '.join(m['file'] for m in r['members'])"); do
-  $PY tools/train_policy.py --recipe "$RECIPE" --member "$member" --data "$OUT/samples.h5" --out-dir "$WEIGHTS_OUT" \
+# Each demo set of the recipe (clean HRM demos; DART sets with noise on the executed action), then every member
+# on all of their samples (train_policy.py's default --data).
+$PY tools/train_policy.py --recipe "$RECIPE" --demo-sets | while read -r out episodes level_base noise; do
+  $PY tools/generate_demos.py --env "$ENV_ID" --episodes "$episodes" --level-base "$level_base" --noise "$noise" \
+      --workers "$WORKERS" --out "$out" < /dev/null
+done
+for member in $($PY -c "import json; print(' '.join(m['file'] for m in json.load(open('$RECIPE'))['members']))"); do
+  $PY tools/train_policy.py --recipe "$RECIPE" --member "$member" --out-dir "$WEIGHTS_OUT" \
       --run-dir "runs/${member%.pt}" --resume
 done

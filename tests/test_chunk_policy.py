@@ -233,3 +233,28 @@ def test_dt_member_starts_from_its_il_and_the_ensemble_runs_both(tmp_path):
     save_member(ILNet(single_step), "il", single_step.to_dict(), DOOR, weights, "single_step.pt", {})
     with pytest.raises(WeightsError, match="mix chunk and single-step"):
         EnsemblePolicy(DOOR, weights_dir=weights)
+
+
+def test_recipe_demo_sets_default_to_the_task_folder_and_may_not_share_levels():
+    from tools.train_policy import demo_sets, recipe_samples
+
+    one = {"env_id": DOOR, "demos": {"episodes": 250, "level_base": 5000, "noise": 0.0}}
+    assert demo_sets(one) == [{"episodes": 250, "level_base": 5000, "noise": 0.0, "out": f"demos/{DOOR}"}]
+    clean = {"out": "demos/a", "episodes": 250, "level_base": 5000, "noise": 0.0}
+    dart = {"out": "demos/b", "episodes": 250, "level_base": 8000, "noise": 0.05}
+    two = {"env_id": DOOR, "demos": [clean, dart]}
+    assert [p.relative_to(ROOT).as_posix() for p in recipe_samples(two)] == ["demos/a/samples.h5", "demos/b/samples.h5"]
+    with pytest.raises(SystemExit, match="share levels"):
+        demo_sets({"env_id": DOOR, "demos": [clean, dict(dart, level_base=5200)]})
+    with pytest.raises(SystemExit, match="lacks"):
+        demo_sets({"env_id": DOOR, "demos": [{"out": "demos/a", "episodes": 3}]})
+
+
+def test_every_shipped_recipe_names_its_demo_sets_and_members():
+    from tools.train_policy import demo_sets
+
+    for path in sorted((ROOT / "weights" / "recipes").glob("*.json")):
+        recipe = json.loads(path.read_text())
+        assert path.stem == recipe["env_id"]
+        assert demo_sets(recipe)
+        assert [m["kind"] for m in recipe["members"]] == ["il", "dt"]

@@ -4,7 +4,8 @@ member that starts from it. Writes the checkpoint and its manifest entry (with t
 it can be retrained from the entry alone), loss curves and a resumable training state under --run-dir.
 
     python tools/train_policy.py --recipe weights/recipes/OpenCabinetDoor-v0.json --member door_chunk_il_s0.pt \
-        --data demos/OpenCabinetDoor-v0/samples.h5 --run-dir runs/door_chunk_il_s0 --resume
+        --run-dir runs/door_chunk_il_s0 --resume
+(--data defaults to the samples of the recipe's demo sets.)
 Ablations override settings and write elsewhere:
     python tools/train_policy.py ... --set chunk=1 --set arm_space=joint --name door_joint.pt --out-dir runs/ablation
 """
@@ -69,6 +70,26 @@ def parse_value(text: str, like):
     if isinstance(like, list):
         return [type(like[0])(x) for x in text.split(",")]
     return type(like)(text)
+
+
+def demo_sets(recipe: dict) -> list[dict]:
+    """The recipe's demo sets, each {"out", "episodes", "level_base", "noise"}: clean HRM demos, and DART sets
+    (noise on the executed action) on levels of their own. A single dict is the one clean set in demos/<env>."""
+    sets = recipe["demos"]
+    if isinstance(sets, dict):
+        sets = [dict(sets, out=f"demos/{recipe['env_id']}")]
+    for s in sets:
+        missing = {"out", "episodes", "level_base", "noise"} - set(s)
+        if missing:
+            raise SystemExit(f"recipe {recipe['env_id']}: a demo set lacks {sorted(missing)}: {s}")
+    bases = sorted((s["level_base"], s["level_base"] + s["episodes"]) for s in sets)
+    if any(a[1] > b[0] for a, b in zip(bases, bases[1:])):
+        raise SystemExit(f"recipe {recipe['env_id']}: demo sets share levels: {bases}")
+    return sets
+
+
+def recipe_samples(recipe: dict) -> list[Path]:
+    return [ROOT / s["out"] / "samples.h5" for s in demo_sets(recipe)]
 
 
 def member_from_recipe(recipe: dict, name: str) -> dict:
@@ -216,8 +237,11 @@ def train(recipe_path: Path, name: str, data_paths: list[Path], out_dir: Path, r
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--recipe", type=Path, required=True)
-    p.add_argument("--member", required=True, help="file name of the member in the recipe")
-    p.add_argument("--data", type=Path, nargs="+", required=True, help="samples.h5 file(s) of the recipe's task")
+    p.add_argument("--member", help="file name of the member in the recipe")
+    p.add_argument("--demo-sets", action="store_true",
+                   help="print the recipe's demo sets (out, episodes, level_base, noise; one per line) and exit")
+    p.add_argument("--data", type=Path, nargs="+", default=None,
+                   help="samples.h5 file(s) of the recipe's task (default: those of the recipe's demo sets)")
     p.add_argument("--out-dir", type=Path, default=ROOT / "weights")
     p.add_argument("--run-dir", type=Path, default=None, help="default runs/<member stem>")
     p.add_argument("--name", default=None, help="write the checkpoint under this file name (ablations)")
@@ -231,6 +255,14 @@ def main(argv=None) -> int:
     p.add_argument("--device", default="auto")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
+    recipe = json.loads(args.recipe.read_text())
+    if args.demo_sets:
+        for s in demo_sets(recipe):
+            print(s["out"], s["episodes"], s["level_base"], s["noise"])
+        return 0
+    if not args.member:
+        p.error("--member is required")
+    args.data = args.data or recipe_samples(recipe)
     run_dir = args.run_dir or ROOT / "runs" / Path(args.name or args.member).stem
     entry = train(args.recipe, args.member, args.data, args.out_dir, run_dir, args.resume, args.overrides, args.device,
                   args.name, args.stop_after, args.export)
