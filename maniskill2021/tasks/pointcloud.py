@@ -23,16 +23,37 @@ class CameraFrame:
     cam2world_gl: np.ndarray  # (4, 4)
 
 
+class _Scratch:
+    """Reused work buffers for one camera size: the position channels as float32 rows, and one output column."""
+
+    def __init__(self):
+        self.size = -1
+
+    def get(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        if n != self.size:
+            self.rows, self.column, self.size = np.empty((4, n), np.float32), np.empty(n, np.float32), n
+        return self.rows, self.column
+
+
+_SCRATCH = _Scratch()
+
+
 def write_frame_points(frame: CameraFrame, xyz_out: np.ndarray, rgb_out: np.ndarray, seg_out: np.ndarray) -> None:
     """Fill world xyz (n, 3) float32, rgb (n, 3) in [0, 1] and entity ids (n,) for one camera's pixels."""
     ps = frame.position_segmentation.reshape(-1, 4)
     m = np.asarray(frame.cam2world_gl, dtype=np.float32)
     rot = m[:3, :3] * np.float32(1.0 / MM_PER_M)  # fold mm -> m into the rotation
-    # explicit multiply-adds: a BLAS matmul here contends with lavapipe's render threads (measured 15 ms vs 2 ms)
-    np.multiply(ps[:, 0:1], rot[:, 0], out=xyz_out, casting="unsafe")
-    xyz_out += ps[:, 1:2] * rot[:, 1]
-    xyz_out += ps[:, 2:3] * rot[:, 2]
-    xyz_out += m[:3, 3]
+    # One contiguous float32 row per channel, then each world coordinate as multiply-adds over whole rows: numpy's
+    # (n, 1) * (3,) broadcasting loops over 3 elements at a time (3 ms for three cameras), and a BLAS matmul
+    # spawns threads that fight lavapipe's render threads (15 ms against 2 ms when measured); rows take 0.6 ms.
+    rows, column = _SCRATCH.get(len(ps))
+    np.copyto(rows.T, ps, casting="unsafe")
+    for i in range(3):
+        np.multiply(rows[0], rot[i, 0], out=column)
+        column += rows[1] * rot[i, 1]
+        column += rows[2] * rot[i, 2]
+        column += m[i, 3]
+        xyz_out[:, i] = column
     color = frame.color.reshape(-1, frame.color.shape[-1])[:, :3]
     if color.dtype == np.uint8:
         np.multiply(color, np.float32(1.0 / 255.0), out=rgb_out, casting="unsafe")
