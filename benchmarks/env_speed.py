@@ -106,7 +106,7 @@ def episode_seconds(env_id: str) -> float:
     from maniskill2021.evaluation.episodes import run_episode
 
     policy = load_policy("hrm", env_id)
-    env = maniskill2021.make(env_id, obs_mode="pointcloud")
+    env = maniskill2021.make(env_id, obs_mode="pointcloud", reward_mode="sparse")
     t = time.perf_counter()
     run_episode(env, policy, env_id, "train", 1000)
     seconds = time.perf_counter() - t
@@ -119,6 +119,8 @@ def main(argv=None) -> int:
     parser.add_argument("--steps", type=int, default=100)
     parser.add_argument("--resets", type=int, default=5)
     parser.add_argument("--tasks", nargs="*", default=list(env_ids()))
+    parser.add_argument("--reward-mode", default="sparse",
+                        help="the envs' reward (default: sparse, as the evaluator makes them: 2021 read only success)")
     parser.add_argument("--full-robot-visuals", action="store_true", help="render the original robot meshes")
     parser.add_argument("--no-episodes", dest="episodes", action="store_false", help="skip the timed HRM episode per task")
     parser.add_argument("--out", type=Path, default=Path("results/bench"))
@@ -131,7 +133,8 @@ def main(argv=None) -> int:
     rows.append({"config": "bare render, 3 cams, empty scene", "median_ms": np.median(bare), "p90_ms": np.percentile(bare, 90)})
     for env_id in args.tasks:
         for mode in ("state", "pointcloud"):
-            env = maniskill2021.make(env_id, obs_mode=mode, simplified_robot_visuals=not args.full_robot_visuals)
+            env = maniskill2021.make(env_id, obs_mode=mode, reward_mode=args.reward_mode,
+                                     simplified_robot_visuals=not args.full_robot_visuals)
             st = step_times(env, args.steps, seed=0)
             same, switch = reset_times(env, args.resets)
             rows.append({"config": f"{env_id} {mode}", "median_ms": np.median(st), "p90_ms": np.percentile(st, 90),
@@ -153,7 +156,7 @@ def main(argv=None) -> int:
                      f"| {fmt('rss_mb')} | {fmt('pc_over_floor', 2)} | {fmt('s_per_episode')} |")
     lines.append("")
     lines.append(f"pc / floor = point-cloud step / (state step + bare render), per task; slowest pointcloud step / bare "
-                 f"render = {ratio:.2f}x; {args.steps} steps per row, random actions, robot visuals "
+                 f"render = {ratio:.2f}x; {args.steps} steps per row, random actions, {args.reward_mode} reward, robot visuals "
                  f"{'full' if args.full_robot_visuals else 'simplified'}")
     table = "\n".join(lines)
     print(table)

@@ -13,7 +13,7 @@ Times, in one process, the parts of `Wrapper2021.step` on zero actions, by wrapp
 | points | building the fused 2021 cloud from the textures (`fuse_pointcloud`), masks excluded |
 | masks | the task's mask function (`_point_masks`) |
 | evaluate | the task's success flags (`evaluate`) |
-| reward | the dense reward (`compute_dense_reward`), paid although the evaluator reads only success |
+| reward | the reward the env was made with (`compute_sparse_reward`, as the evaluator's envs; `--reward-mode dense`: `compute_dense_reward`, what a training env pays) |
 | rest of ManiSkill step | everything else inside the ManiSkill3 env's `step` (action handling, info, bookkeeping) |
 | wrapper | `Wrapper2021` itself: action checks, the 2021 info and success latching |
 
@@ -96,6 +96,7 @@ def instrument(env, profile: Profile) -> None:
     profile.wrap(unwrapped, "_point_masks", "masks")
     profile.wrap(unwrapped, "evaluate", "evaluate")
     profile.wrap(unwrapped, "compute_dense_reward", "reward")
+    profile.wrap(unwrapped, "compute_sparse_reward", "reward")
     # fuse_pointcloud is looked up in base's namespace at call time
     fuse = pointcloud.fuse_pointcloud
 
@@ -113,10 +114,10 @@ def instrument(env, profile: Profile) -> None:
     unwrapped.step = timed_inner  # the wrapper calls its env's step through the instance
 
 
-def profile_task(env_id: str, n_steps: int) -> dict:
+def profile_task(env_id: str, n_steps: int, reward_mode: str = "sparse") -> dict:
     import maniskill2021
 
-    env = maniskill2021.make(env_id, obs_mode="pointcloud")
+    env = maniskill2021.make(env_id, obs_mode="pointcloud", reward_mode=reward_mode)
     env.reset(seed=1000)
     profile = Profile()
     instrument(env, profile)
@@ -137,17 +138,20 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=100)
     parser.add_argument("--tasks", nargs="*", default=list(env_ids()))
+    parser.add_argument("--reward-mode", default="sparse",
+                        help="sparse (default, as the evaluator makes its envs) or dense (what training envs pay)")
     parser.add_argument("--out", type=Path, default=Path("results/bench"))
     args = parser.parse_args(argv)
     rows = {}
     for env_id in args.tasks:
-        rows[env_id] = profile_task(env_id, args.steps)
+        rows[env_id] = profile_task(env_id, args.steps, args.reward_mode)
         print(f"done {env_id}", file=sys.stderr)
     lines = ["| part (ms per step) | " + " | ".join(rows) + " |", "|---|" + "---|" * len(rows)]
     for part in PARTS + ("step",):
         label = "**whole step**" if part == "step" else part
         lines.append(f"| {label} | " + " | ".join(f"{rows[e][part]:.2f}" for e in rows) + " |")
-    lines += ["", f"{args.steps} zero-action steps per task from level 1000, one process, point-cloud observations."]
+    lines += ["", f"{args.steps} zero-action steps per task from level 1000, one process, point-cloud observations, "
+              f"{args.reward_mode} reward."]
     table = "\n".join(lines)
     print(table)
     args.out.mkdir(parents=True, exist_ok=True)

@@ -289,7 +289,7 @@ class BaseEnv2021(BaseEnv):
         raise NotImplementedError
 
     def robot_mask(self, seg_ids: np.ndarray) -> np.ndarray:
-        return self._robot_lut[seg_ids]
+        return np.take(self._robot_lut, seg_ids)  # take: half the time of fancy indexing here
 
     def _task_state(self) -> np.ndarray:
         raise NotImplementedError
