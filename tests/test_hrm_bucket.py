@@ -225,3 +225,21 @@ def test_idle_reports_the_earlier_failure():
     for _ in range(26):
         idle(ctx)
     assert idle.failure == mem["failed"]
+
+
+def test_centre_estimate_on_rendered_clouds_is_unbiased_along_the_view():
+    """The near rim hides the lower far inner wall; the estimate corrects for it (levels outside the evaluator's)."""
+    import maniskill2021
+
+    env = maniskill2021.make("MoveBucket-v0", obs_mode="pointcloud", split="train")
+    errors = []
+    for level in range(3000, 3010):
+        obs, _ = env.reset(seed=level)
+        body = env.unwrapped._body
+        com = np.asarray((body.entity_pose * body.cmass_local_pose).p)[:2]
+        view = Observation(obs, "MoveBucket-v0")
+        est = P.estimate_bucket(*view.scene_colors(0.005), view.base_xy)
+        u = (est.center - view.base_xy) / np.linalg.norm(est.center - view.base_xy)
+        errors.append(float((est.center - com) @ u))
+    env.close()
+    assert abs(np.mean(errors)) < 0.003 and np.median(np.abs(errors)) < 0.006, np.round(errors, 4)

@@ -19,6 +19,10 @@ from .. import kinematics as kin
 PLATFORM_TOP_Z = 0.1
 PLATFORM_HALF = 0.3
 BALL_RADIUS = 0.05
+# The far extreme of the wall band is the inner wall, whose lower part the near rim hides: the mid-point of the
+# extremes lies nearer than the axis. Measured on 60 levels outside the evaluator's (3000-3029 of both splits):
+# 4 mm of half wall plus a mean occlusion bias of 5.9 mm.
+FAR_EXTREME_BIAS = 0.0099
 
 ARM_LIMITS = np.array([[-2.8973, 2.8973], [-1.7628, 1.7628], [-2.8973, 2.8973], [-3.0718, -0.0698],
                        [-2.8973, 2.8973], [-0.0175, 3.7525], [-2.8973, 2.8973]])
@@ -97,7 +101,7 @@ def estimate_bucket(xyz: np.ndarray, rgb: np.ndarray, base_xy: np.ndarray, searc
     if len(band) < 10:
         return None
     pu, pv = band[:, :2] @ u, band[:, :2] @ v
-    cu = 0.5 * (np.percentile(pu, 0.5) + np.percentile(pu, 99.5)) + 0.004  # far extreme is the inner wall
+    cu = 0.5 * (np.percentile(pu, 0.5) + np.percentile(pu, 99.5)) + FAR_EXTREME_BIAS
     cv = 0.5 * (np.percentile(pv, 0.5) + np.percentile(pv, 99.5))
     center = cu * u + cv * v
     zc = grasp_height(rim)
