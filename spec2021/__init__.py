@@ -17,6 +17,7 @@ from .layout import (
                      FINGERS_PER_ARM,
                      HEIGHT_SPEED,
                      MAX_EPISODE_STEPS,
+                     ENV_STEP_HZ,
                      SINGLE_ARM_ACTION,
                      SINGLE_ARM_AGENT,
                      ActionLayout,
@@ -45,7 +46,7 @@ from .tasks import (
 
 __all__ = ["ARM_JOINT_SPEED", "ARM_JOINTS", "ARM_SIDES", "BASE_LINEAR_SPEED", "BASE_YAW_RATE", "DUAL_ARM_ACTION",
            "DUAL_ARM_AGENT", "FINGER_CLOSE", "FINGER_OPEN", "FINGER_TARGET_RANGE", "FINGERS_PER_ARM", "HEIGHT_SPEED",
-           "MAX_EPISODE_STEPS", "SINGLE_ARM_ACTION", "SINGLE_ARM_AGENT", "ActionLayout", "AgentLayout",
+           "ENV_STEP_HZ", "MAX_EPISODE_STEPS", "SINGLE_ARM_ACTION", "SINGLE_ARM_AGENT", "ActionLayout", "AgentLayout",
            "TaskSpec", "ColourMarker", "TASKS", "CABINET_MASKS", "MOBILE_MASKS", "ROBOT_MASK",
            "UNMASKED", "action_layout", "agent_layout", "colour_marker", "env_ids", "leaderboard_order", "register_task", "resolve",
            "task_masks", "task_name", "task_spec", "unregister_task"]

@@ -22,6 +22,7 @@ ARM_JOINT_SPEED = 3.14  # rad/s
 FINGER_TARGET_RANGE = 100.0  # "position" target in metres; +1 opens, -1 closes with ~100 N
 
 MAX_EPISODE_STEPS = 200  # every 2021 task
+ENV_STEP_HZ = 20  # env steps (policy decisions) per second
 
 FINGER_OPEN = 1.0
 FINGER_CLOSE = -1.0

@@ -249,3 +249,26 @@ def test_perceive_carries_estimate_between_cloud_passes_far_from_target():
     mem["chair"] = mem["chair_now"] = cp.ChairEstimate(np.array([0.1, 0.0]), 0.47, np.zeros((0, 2)), np.zeros((0, 3)))
     chair.perceive(ctx_for(obs3, 2, mem), may_skip=True)
     assert mem["chair_fresh_step"] == 2
+
+
+def test_push_speed_limit_falls_with_the_push_height_but_not_below_what_the_time_left_needs():
+    low, high = chair.TUNING.push_height_fast, chair.TUNING.push_height_slow
+    below = chair.TUNING.push_below_seat
+    plenty = 150  # steps left
+    assert chair.push_speed_limit(low + below - 0.05, 0.5, plenty) == chair.TUNING.max_push_speed
+    assert chair.push_speed_limit(high + below + 0.05, 0.5, plenty) == chair.TUNING.tall_push_speed
+    middle = chair.push_speed_limit(0.5 * (low + high) + below, 0.5, plenty)
+    assert chair.TUNING.tall_push_speed < middle < chair.TUNING.max_push_speed
+    # far from the target with few steps left, it pushes as fast as it must (at most the usual maximum)
+    hurried = chair.push_speed_limit(high + below + 0.05, 1.0, 80)
+    assert chair.TUNING.tall_push_speed < hurried <= chair.TUNING.max_push_speed
+
+
+def test_push_gives_up_with_a_reason_when_the_chair_tipped_over():
+    obs = make_obs((1.8, 0.0), math.pi, 0.15, (0.9, 0.0))
+    memory = {}
+    assert chair.Push()(ctx_for(obs, memory=memory)) is not None  # upright: pushes, remembers the chair's height
+    memory["chair_top0"] += chair.TUNING.tipped_drop + 0.05  # as if the top now lay that much lower
+    push = chair.Push()
+    assert push(ctx_for(obs, step=1, memory=memory)) is None
+    assert "tipped over" in push.failure and memory["tipped"]

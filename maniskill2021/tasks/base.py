@@ -16,7 +16,7 @@ from mani_skill.sensors.camera import CameraConfig
 from mani_skill.utils import sapien_utils
 from mani_skill.utils.structs.types import DefaultMaterialsConfig, SceneConfig, SimConfig
 
-from spec2021 import AgentLayout, task_masks
+from spec2021 import ENV_STEP_HZ, AgentLayout, task_masks
 
 from ..objects import SOURCES, ObjectModel, get_model, split_model_ids
 from ..robots import agent_class
@@ -25,7 +25,6 @@ from . import geometry as geo
 from .pointcloud import CameraFrame, fuse_pointcloud, rgbd_from_frames
 
 SIM_FREQ_HZ = 500
-ENV_STEP_HZ = 20
 CAMERA_WIDTH, CAMERA_HEIGHT = 400, 160
 CAMERA_FOVY = math.pi / 3
 CAMERA_NEAR, CAMERA_FAR = 0.1, 10.0

@@ -21,7 +21,7 @@ from typing import Optional
 
 import numpy as np
 
-from spec2021 import DUAL_ARM_ACTION, MAX_EPISODE_STEPS
+from spec2021 import DUAL_ARM_ACTION, ENV_STEP_HZ, MAX_EPISODE_STEPS
 
 from . import chair_perception as cp
 from .core import Call, Context, Plan, SubTask
@@ -43,6 +43,15 @@ class ChairTuning:
     orbit_angle: float = 0.35  # rad: beyond this the robot goes round the chair before approaching
     standoff_margin: float = 0.10
     max_push_speed: float = 0.5  # m/s; the chair stops within ~3 cm when the robot stops (measured)
+    # A seat pushed high above its star base tips the chair over when pushed fast (seats at 0.53 m did at
+    # ~0.34 m/s, not at ~0.2 m/s): the speed limit falls with the push height.
+    tall_push_speed: float = 0.3
+    push_height_fast: float = 0.43  # m: up to this push height, max_push_speed
+    push_height_slow: float = 0.47  # from this push height on, tall_push_speed
+    tipped_drop: float = 0.25  # m: the chair's top fell this far below its height at the start
+    # ... but never slower than the steps left allow: a chair short of the target fails for certain
+    push_efficiency: float = 0.65  # the chair's speed over the commanded speed while pushing (measured ~0.6-0.7)
+    slow_down_steps: int = 12  # steps the final approach to the target takes
     stop_dist: float = 0.035  # stop pushing when the chair centre is this close to the target
     success_margin: float = 0.09  # after settling, retry if farther than this
     max_retries: int = 2
@@ -155,6 +164,7 @@ def perceive(ctx: Context, may_skip: bool = False, moves_with_base: bool = False
     if est is not None:
         mem["chair"] = est
         mem["lost"] = 0
+        mem.setdefault("chair_top0", cp.top_height(est.points))
         mem["chair_fresh_step"], mem["chair_fresh_center"], mem["chair_base_xy"] = ctx.step, est.center.copy(), obs.base_xy.copy()
         hist = mem.setdefault("chair_hist", [])
         hist.append((ctx.step, est.center.copy()))
@@ -212,6 +222,17 @@ def hold_action(ctx: Context) -> np.ndarray:
 
 def turn_rate(yaw_error: float) -> float:
     return float(np.clip(TUNING.yaw_gain * yaw_error, -TUNING.yaw_rate_max, TUNING.yaw_rate_max))
+
+
+def push_speed_limit(seat_z: float, distance: float, steps_left: int) -> float:
+    """The fastest push a chair with this cushion height takes without tipping over, raised to what reaching the
+    target `distance` away in `steps_left` steps needs."""
+    height = seat_z - TUNING.push_below_seat
+    t = float(np.clip((height - TUNING.push_height_fast) / (TUNING.push_height_slow - TUNING.push_height_fast), 0.0, 1.0))
+    safe = TUNING.max_push_speed + t * (TUNING.tall_push_speed - TUNING.max_push_speed)
+    seconds = max(steps_left - TUNING.slow_down_steps, 1) / ENV_STEP_HZ
+    needed = distance / seconds / TUNING.push_efficiency
+    return float(min(max(safe, needed), TUNING.max_push_speed))
 
 
 def push_lift(seat_z: float) -> float:
@@ -313,6 +334,11 @@ class Push(SubTask):
             action = hold_action(ctx)
             return action
         obs = ctx.obs
+        top = cp.top_height(est.points)
+        if top < ctx.memory["chair_top0"] - TUNING.tipped_drop:
+            ctx.memory["tipped"] = True
+            self.failure = f"the chair tipped over while pushed (top at {top:.2f} m, {ctx.memory['chair_top0']:.2f} m at the start)"
+            return None
         chair_xy, target_xy = est.center, ctx.memory["target"]
         distance = float(np.linalg.norm(target_xy - chair_xy))
         if distance < TUNING.stop_dist:
@@ -326,7 +352,8 @@ class Push(SubTask):
         lift_action(ctx, push_lift(est.seat_z), action)
         yaw_rate = float(np.clip(TUNING.push_yaw_gain * e_yaw, -TUNING.push_yaw_rate_max, TUNING.push_yaw_rate_max))
         left = TUNING.lateral_gain * cy - yaw_rate * cx
-        speed = float(np.clip(TUNING.speed_gain * (distance - TUNING.speed_offset), TUNING.min_push_speed, TUNING.max_push_speed))
+        limit = push_speed_limit(est.seat_z, distance, LAST_PUSH_STEP - ctx.step)
+        speed = float(np.clip(TUNING.speed_gain * (distance - TUNING.speed_offset), TUNING.min_push_speed, limit))
         align = max(0.0, 1.0 - abs(e_yaw) / TUNING.align_yaw) * max(0.0, 1.0 - abs(cy) / TUNING.align_lateral)
         fwd = speed * align
         # keep the hand pair at the seat: do not run far ahead of the chair's near side
@@ -371,7 +398,7 @@ class Settle(SubTask):
         distance = float(np.linalg.norm(ctx.memory["target"] - chair.center))
         retries = ctx.memory.get("retries", 0)
         time_left = ctx.step < LAST_PUSH_STEP - TUNING.retry_time_needed
-        if distance > TUNING.success_margin and retries < TUNING.max_retries and time_left:
+        if distance > TUNING.success_margin and retries < TUNING.max_retries and time_left and not ctx.memory.get("tipped"):
             ctx.memory["retries"] = retries + 1
             ctx.goto(self.restart_at, f"chair rests {distance:.2f} m from the target")
             return hold_action(ctx)

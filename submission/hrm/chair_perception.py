@@ -225,6 +225,11 @@ def estimate_chair(pts: np.ndarray, viewer_xy: np.ndarray, near_limit_xy: Option
                          source="hub")
 
 
+def top_height(pts: np.ndarray) -> float:
+    """The chair's top (backrest) height; a chair lying on the floor reaches far lower."""
+    return float(np.percentile(pts[:, 2], 99)) if len(pts) else 0.0
+
+
 def extent_along(pts_xy: np.ndarray, center: np.ndarray, direction: np.ndarray, q: float = 99.0) -> float:
     """How far the points reach from center along direction (percentile q of the projections)."""
     d = np.asarray(direction, dtype=np.float64)
