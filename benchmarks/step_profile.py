@@ -13,7 +13,7 @@ Times, in one process, the parts of `Wrapper2021.step` on zero actions, by wrapp
 | points | building the fused 2021 cloud from the textures (`fuse_pointcloud`), masks excluded |
 | masks | the task's mask function (`_point_masks`) |
 | evaluate | the task's success flags (`evaluate`) |
-| reward | the reward the env was made with (`compute_sparse_reward`, as the evaluator's envs; `--reward-mode dense`: `compute_dense_reward`, what a training env pays) |
+| reward | the reward the env was made with: `compute_sparse_reward` as in the evaluator's envs (`--reward-mode dense`: the dense one) |
 | rest of ManiSkill step | everything else inside the ManiSkill3 env's `step` (action handling, info, bookkeeping) |
 | wrapper | `Wrapper2021` itself: action checks, the 2021 info and success latching |
 
