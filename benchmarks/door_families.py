@@ -20,7 +20,8 @@ from maniskill2021.objects import SPLITS, procedural
 from maniskill2021.objects.urdf import mass_properties
 from spec2021 import TASKS as REGISTRY
 
-TASK = next(spec.env_id for spec in REGISTRY.values() if spec.object_category == "cabinet_door")
+CATEGORY = "cabinet_door"
+TASK = next(spec.env_id for spec in REGISTRY.values() if spec.object_category == CATEGORY)
 VERSION = 2
 NEW_STYLES = ("edge_strip", "lip", "lever", "bow", "long_bar", "recessed")
 HEAVY_KG = 8.0
@@ -33,7 +34,7 @@ def family_models() -> list[tuple[str, str, str]]:
     for split in SPLITS:
         rows = []
         for record in procedural.split_records(TASK, split, VERSION):
-            spec, info = procedural.build_record(procedural.category_of(TASK), record)
+            spec, info = procedural.build_record(CATEGORY, record)
             target = info["target_links"][0]
             link = spec.link(target["link"])
             mass = mass_properties(link.pieces, link.origin, link.density)[0]

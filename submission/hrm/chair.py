@@ -164,7 +164,8 @@ def perceive(ctx: Context, may_skip: bool = False, moves_with_base: bool = False
     if est is not None:
         mem["chair"] = est
         mem["lost"] = 0
-        mem.setdefault("chair_top0", cp.top_height(est.points))
+        if "chair_top0" not in mem:  # the chair's height as first seen (a percentile: not recomputed every step)
+            mem["chair_top0"] = cp.top_height(est.points)
         mem["chair_fresh_step"], mem["chair_fresh_center"], mem["chair_base_xy"] = ctx.step, est.center.copy(), obs.base_xy.copy()
         hist = mem.setdefault("chair_hist", [])
         hist.append((ctx.step, est.center.copy()))
@@ -224,10 +225,15 @@ def turn_rate(yaw_error: float) -> float:
     return float(np.clip(TUNING.yaw_gain * yaw_error, -TUNING.yaw_rate_max, TUNING.yaw_rate_max))
 
 
+def push_height(seat_z: float) -> float:
+    """Where the hands push: just below the cushion top."""
+    return seat_z - TUNING.push_below_seat
+
+
 def push_speed_limit(seat_z: float, distance: float, steps_left: int) -> float:
     """The fastest push a chair with this cushion height takes without tipping over, raised to what reaching the
     target `distance` away in `steps_left` steps needs."""
-    height = seat_z - TUNING.push_below_seat
+    height = push_height(seat_z)
     t = float(np.clip((height - TUNING.push_height_fast) / (TUNING.push_height_slow - TUNING.push_height_fast), 0.0, 1.0))
     safe = TUNING.max_push_speed + t * (TUNING.tall_push_speed - TUNING.max_push_speed)
     seconds = max(steps_left - TUNING.slow_down_steps, 1) / ENV_STEP_HZ
@@ -236,7 +242,7 @@ def push_speed_limit(seat_z: float, distance: float, steps_left: int) -> float:
 
 
 def push_lift(seat_z: float) -> float:
-    return float(np.clip(seat_z - TUNING.push_below_seat - TUNING.hand_z_rel, 0.0, TUNING.max_lift))
+    return float(np.clip(push_height(seat_z) - TUNING.hand_z_rel, 0.0, TUNING.max_lift))
 
 
 # ---------------------------------------------------------------- sub-tasks
