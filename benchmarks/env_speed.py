@@ -4,11 +4,13 @@ ratio of a point-cloud step to the floor the simulator sets; seconds per evaluat
 
     python benchmarks/env_speed.py [--steps 100] [--resets 5] [--tasks ...] [--out results/bench]
 
-The "bare render" row renders the same three 400x160 cameras (minimal shader, the same two textures read
-back) in a scene holding only the ground, in this same process. The floor of a point-cloud step is the same
-env's state-mode step (physics and task logic) plus that bare render; "pc / floor" is the point-cloud step over
-it, per task, all measured on one machine in one run. "s / episode" is one HRM episode (level 1000, point
-clouds, `UserPolicy` included) timed end to end.
+The "bare render" renders the same three 400x160 cameras (minimal shader, the same two textures read back) in a
+scene holding only the ground, in this same process. The floor of a point-cloud step is the same env's
+state-mode step (physics and task logic) plus that bare render; "pc / floor" is the point-cloud step over it.
+The three are measured interleaved, one step of each in turn with the same random action for both envs, so
+that a machine whose speed drifts (a shared 2-core VM does, by 2x within an hour) slows all three alike: the
+ratio is taken over all steps, and its spread over blocks of `BLOCK` steps is shown beside it. "s / episode"
+is one HRM episode (level 1000, point clouds, `UserPolicy` included) timed end to end.
 """
 from __future__ import annotations
 
@@ -32,8 +34,12 @@ def rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def bare_render_ms(n_frames: int) -> list[float]:
-    """Three 2021 cameras over an otherwise empty scene: only the ground box and the same 2021 lights."""
+BLOCK = 20  # steps per block of the ratio's spread
+
+
+def bare_cameras():
+    """Three 2021 cameras over an otherwise empty scene: only the ground box and the same 2021 lights; returns a
+    function that renders and reads back one frame of all three and returns its milliseconds."""
     import sapien
 
     from maniskill2021.tasks import base as B
@@ -41,7 +47,8 @@ def bare_render_ms(n_frames: int) -> list[float]:
     sapien.render.set_camera_shader_dir("minimal")
     sapien.render.set_picture_format("Color", "r8g8b8a8unorm")
     sapien.render.set_picture_format("PositionSegmentation", "r16g16b16a16sint")
-    scene = sapien.Scene()
+    # the render device ManiSkill's envs use here: one process may hold render systems on one device only
+    scene = sapien.Scene([sapien.physx.PhysxCpuSystem(), sapien.render.RenderSystem(sapien.Device("cpu"))])
     B.add_2021_lights(scene)
     builder = scene.create_actor_builder()
     builder.add_box_visual(sapien.Pose([0, 0, -1]), B.GROUND_VISUAL_HALF_SIZE, material=sapien.render.RenderMaterial(base_color=B.GROUND_COLOR))
@@ -56,30 +63,50 @@ def bare_render_ms(n_frames: int) -> list[float]:
         cam.local_pose = sapien.Pose([0, 0, 1.5], q)
         mount.add_component(cam)
         cams.append(cam)
-    times = []
-    for _ in range(n_frames):
+
+    def frame_ms() -> float:
         t = time.perf_counter()
         scene.update_render()
         for cam in cams:
             cam.take_picture()
         for cam in cams:
             cam.get_picture("Color"), cam.get_picture("PositionSegmentation")
-        times.append((time.perf_counter() - t) * 1000)
-    return times
+        return (time.perf_counter() - t) * 1000
+
+    frame_ms()  # the first frame compiles pipelines
+    return frame_ms
 
 
-def step_times(env, n_steps: int, seed: int) -> list[float]:
+def timed_step(env, action, seed: int) -> float:
+    t = time.perf_counter()
+    _, _, term, trunc, _ = env.step(action)
+    ms = (time.perf_counter() - t) * 1000
+    if term or trunc:
+        env.reset(seed=seed)
+    return ms
+
+
+def interleaved_step_times(state_env, pc_env, bare_frame, n_steps: int, seed: int) -> dict[str, np.ndarray]:
+    """One state step, one point-cloud step (the same action) and one bare frame in turn, `n_steps` times."""
     rng = np.random.RandomState(seed)
-    env.reset(seed=seed)
-    times = []
+    state_env.reset(seed=seed)
+    pc_env.reset(seed=seed)
+    times = {"state": [], "pointcloud": [], "bare": []}
     for _ in range(n_steps):
-        a = rng.uniform(-1, 1, env.action_space.shape).astype(np.float32)
-        t = time.perf_counter()
-        _, _, term, trunc, _ = env.step(a)
-        times.append((time.perf_counter() - t) * 1000)
-        if term or trunc:
-            env.reset(seed=seed + 1)
-    return times
+        a = rng.uniform(-1, 1, state_env.action_space.shape).astype(np.float32)
+        times["state"].append(timed_step(state_env, a, seed + 1))
+        times["pointcloud"].append(timed_step(pc_env, a, seed + 1))
+        times["bare"].append(bare_frame())
+    return {k: np.asarray(v) for k, v in times.items()}
+
+
+def pc_over_floor(times: dict[str, np.ndarray]) -> float:
+    return float(np.median(times["pointcloud"]) / (np.median(times["state"]) + np.median(times["bare"])))
+
+
+def block_ratios(times: dict[str, np.ndarray], block: int = BLOCK) -> list[float]:
+    n = len(times["state"]) // block
+    return [pc_over_floor({k: v[i * block:(i + 1) * block] for k, v in times.items()}) for i in range(n)]
 
 
 def reset_times(env, n: int) -> tuple[list[float], list[float]]:
@@ -128,36 +155,43 @@ def main(argv=None) -> int:
 
     import maniskill2021
 
-    rows = []
-    bare = bare_render_ms(args.steps)
-    rows.append({"config": "bare render, 3 cams, empty scene", "median_ms": np.median(bare), "p90_ms": np.percentile(bare, 90)})
+    rows, bare_all = [], []
+    bare_frame = bare_cameras()
     for env_id in args.tasks:
-        for mode in ("state", "pointcloud"):
-            env = maniskill2021.make(env_id, obs_mode=mode, reward_mode=args.reward_mode,
-                                     simplified_robot_visuals=not args.full_robot_visuals)
-            st = step_times(env, args.steps, seed=0)
+        envs = {mode: maniskill2021.make(env_id, obs_mode=mode, reward_mode=args.reward_mode,
+                                         simplified_robot_visuals=not args.full_robot_visuals)
+                for mode in ("state", "pointcloud")}
+        times = interleaved_step_times(envs["state"], envs["pointcloud"], bare_frame, args.steps, seed=0)
+        bare_all.extend(times["bare"])
+        for mode, env in envs.items():
             same, switch = reset_times(env, args.resets)
-            rows.append({"config": f"{env_id} {mode}", "median_ms": np.median(st), "p90_ms": np.percentile(st, 90),
+            rows.append({"config": f"{env_id} {mode}", "median_ms": np.median(times[mode]), "p90_ms": np.percentile(times[mode], 90),
                          "reset_ms": np.median(same), "reset_new_model_ms": np.median(switch), "rss_mb": rss_mb()})
             env.close()
-            print(f"done {env_id} {mode}", file=sys.stderr)
-        state, pc = rows[-2]["median_ms"], rows[-1]["median_ms"]
-        rows[-1]["pc_over_floor"] = pc / (state + rows[0]["median_ms"])
+        blocks = block_ratios(times)
+        rows[-1]["bare_ms"] = float(np.median(times["bare"]))
+        rows[-1]["pc_over_floor"] = pc_over_floor(times)
+        rows[-1]["pc_over_floor_blocks"] = (min(blocks), max(blocks)) if blocks else None
+        print(f"done {env_id}", file=sys.stderr)
         if args.episodes:
             rows[-1]["s_per_episode"] = episode_seconds(env_id)
+    rows.insert(0, {"config": "bare render, 3 cams, empty scene", "median_ms": np.median(bare_all), "p90_ms": np.percentile(bare_all, 90)})
     pc = [r["median_ms"] for r in rows if r["config"].endswith("pointcloud")]
     ratio = max(pc) / rows[0]["median_ms"]
 
-    header = "| config | step ms median | step ms p90 | reset ms | reset (new model) ms | RSS MB | pc / floor | s / episode |"
-    lines = [header, "|---|---|---|---|---|---|---|---|"]
+    header = ("| config | step ms median | step ms p90 | reset ms | reset (new model) ms | RSS MB | bare render ms "
+              f"| pc / floor | pc / floor per {BLOCK} steps | s / episode |")
+    lines = [header, "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         fmt = lambda k, d=1, r=r: f"{r[k]:.{d}f}" if k in r else "-"
+        spread = r.get("pc_over_floor_blocks")
+        spread = f"{spread[0]:.2f}-{spread[1]:.2f}" if spread else "-"
         lines.append(f"| {r['config']} | {fmt('median_ms')} | {fmt('p90_ms')} | {fmt('reset_ms')} | {fmt('reset_new_model_ms')} "
-                     f"| {fmt('rss_mb')} | {fmt('pc_over_floor', 2)} | {fmt('s_per_episode')} |")
+                     f"| {fmt('rss_mb')} | {fmt('bare_ms')} | {fmt('pc_over_floor', 2)} | {spread} | {fmt('s_per_episode')} |")
     lines.append("")
-    lines.append(f"pc / floor = point-cloud step / (state step + bare render), per task; slowest pointcloud step / bare "
-                 f"render = {ratio:.2f}x; {args.steps} steps per row, random actions, {args.reward_mode} reward, robot visuals "
-                 f"{'full' if args.full_robot_visuals else 'simplified'}")
+    lines.append(f"pc / floor = point-cloud step / (state step + bare render), medians over the task's {args.steps} interleaved "
+                 f"steps (state step, point-cloud step, bare frame in turn); slowest pointcloud step / bare render = {ratio:.2f}x; "
+                 f"random actions, {args.reward_mode} reward, robot visuals {'full' if args.full_robot_visuals else 'simplified'}")
     table = "\n".join(lines)
     print(table)
     args.out.mkdir(parents=True, exist_ok=True)

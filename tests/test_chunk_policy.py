@@ -94,6 +94,38 @@ def test_frame_mixing_net_is_invariant_to_moving_the_whole_scene():
     torch.testing.assert_close(outputs[0], outputs[1], atol=2e-3, rtol=1e-3)
 
 
+def frame_features_of(net: ChunkILNet, sample: dict) -> torch.Tensor:
+    frames = fr.observation_frames(sample, mask_names(DOOR), DOOR)
+    batch = [torch.from_numpy(np.asarray(sample[k]))[None] for k in ("xyz", "rgb", "seg", "valid", "agent")]
+    with torch.no_grad():
+        return net.frame_features(*batch, torch.from_numpy(frames)[None])[0]
+
+
+def test_hand_radius_hides_far_points_from_the_hand_frames_only():
+    torch.manual_seed(0)
+    cfg = ChunkConfig(DOOR, agent_layout(DOOR).dim, 3, 1, n_frames=2, chunk=4, hand_radius=0.3)
+    net = ChunkILNet(cfg)
+    for p in net.parameters():
+        torch.nn.init.normal_(p, std=0.2)
+    agent = door_agent()
+    sample = door_sample(agent)
+    tip = kin.tip_center(kin.agent_hand_pose(agent.astype(np.float64), agent_layout(DOOR)))
+    sample["xyz"][400:460] = tip + np.random.RandomState(1).uniform(-0.1, 0.1, (60, 3))  # unmasked points at the hand
+    distance = np.linalg.norm(sample["xyz"] - tip, axis=1)
+    unmasked = sample["valid"] & ~sample["seg"].any(1)  # not the handle or its link: the target frame stays put
+    far, near = np.flatnonzero(unmasked & (distance > 0.35)), np.flatnonzero(unmasked & (distance < 0.25))
+    assert len(far) > 100 and len(near) >= 60
+    before = frame_features_of(net, sample)
+    for points, hand_changes in ((far, False), (near, True)):
+        shifted = dict(sample, xyz=sample["xyz"].copy())
+        shifted["xyz"][points] += np.float32([0.0, 0.0, 0.02])  # stays far / stays near
+        after = frame_features_of(net, shifted)
+        assert torch.equal(after[0], before[0]) != hand_changes
+        assert not torch.equal(after[1], before[1])  # the target frame sees every point
+    unlimited = ChunkILNet(ChunkConfig.from_dict({k: v for k, v in cfg.to_dict().items() if k != "hand_radius"}))
+    assert unlimited.cfg.hand_radius == 0.0  # members saved before the setting load as they were trained
+
+
 def test_cartesian_arm_head_maps_back_to_the_expert_joint_rates():
     plan = PlanSpace(DOOR, "cartesian", "hand")
     agent = door_agent()

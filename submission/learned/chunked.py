@@ -35,6 +35,10 @@ class ChunkConfig:
     twist_frame: str = "hand"
     point_widths: tuple = (64, 128)
     feature: int = 256
+    hand_radius: float = 0.0
+    """> 0: each hand frame's encoder sees only the points within this many metres of the fingertips (the target
+    frame sees all): what the last centimetres of a grasp need is local, and a cabinet's layout far from the
+    hand is what differs between train and test objects"""
     arch: str = "chunk"
 
     def to_dict(self) -> dict:
@@ -141,8 +145,20 @@ class ChunkILNet(nn.Module):
             rel_origin = to_f(origin)  # (B, F, 3)
             rel_axes = torch.einsum("bji,bkjl->bkil", rot[:, f], rot)  # R_f^T R_k
             state = torch.cat([agent_part, to_f(tips).flatten(1), rel_origin.flatten(1), rel_axes.flatten(1)], -1)
-            feats.append(encoder(to_f(xyz) * valid.unsqueeze(-1), rgb, seg, part, state))
+            local = to_f(xyz)
+            seen = self.frame_view(f, local, valid)
+            feats.append(encoder(local * seen.unsqueeze(-1), rgb, seg, part if seen is valid else exclusive_parts(seg, seen), state))
         return torch.stack(feats, 1)
+
+    def is_hand_frame(self, f: int) -> bool:
+        return self.cfg.frame_set == "mix" and f < self.cfg.n_arms  # frames.frame_names: the hands come first
+
+    def frame_view(self, f: int, local: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
+        """(B, N) the points frame f's encoder sees: all valid ones, or those near the hand (an empty view pools
+        to zeros, and the frame's state input still carries the hand -> target offset)."""
+        if self.cfg.hand_radius <= 0 or not self.is_hand_frame(f):
+            return valid
+        return valid & (local.norm(dim=-1) <= self.cfg.hand_radius)
 
     def head(self, feats: torch.Tensor) -> torch.Tensor:
         """(B, F, feature) -> (B, chunk, n_out) raw outputs: standardized continuous, then finger logits."""
