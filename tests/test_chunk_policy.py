@@ -126,6 +126,18 @@ def test_hand_radius_hides_far_points_from_the_hand_frames_only():
     assert unlimited.cfg.hand_radius == 0.0  # members saved before the setting load as they were trained
 
 
+def test_without_rgb_the_colours_do_not_reach_the_encoders():
+    torch.manual_seed(0)
+    sample = door_sample(door_agent())
+    repainted = dict(sample, rgb=np.random.RandomState(5).rand(1200, 3).astype(np.float32))
+    for use_rgb in (True, False):
+        net = ChunkILNet(ChunkConfig(DOOR, agent_layout(DOOR).dim, 3, 1, n_frames=2, chunk=4, use_rgb=use_rgb))
+        for p in net.parameters():
+            torch.nn.init.normal_(p, std=0.2)
+        same = torch.equal(frame_features_of(net, sample), frame_features_of(net, repainted))
+        assert same != use_rgb
+
+
 def test_cartesian_arm_head_maps_back_to_the_expert_joint_rates():
     plan = PlanSpace(DOOR, "cartesian", "hand")
     agent = door_agent()

@@ -54,6 +54,8 @@ class MemberSettings:
     feature: int = 256
     hand_radius: float = 0.0
     """> 0: the hand frames see only points this close to the fingertips (metres)"""
+    use_rgb: bool = True
+    """False: the point encoders see no colour"""
     finger_switch_weight: float = 5.0
     finger_loss_weight: float = 1.0
     val_fraction: float = 0.1
@@ -119,7 +121,8 @@ def build_il(data, settings: MemberSettings, env_id: str):
     cfg = ChunkConfig(env_name=env_id, agent_dim=agent_layout(env_id).dim, n_masks=data.samples.arrays["seg"].shape[-1],
                       n_arms=agent_layout(env_id).n_arms, n_frames=data.frames.shape[1], frame_set=settings.frame_set,
                       chunk=settings.chunk, arm_space=settings.arm_space, twist_frame=settings.twist_frame,
-                      point_widths=tuple(settings.point_widths), feature=settings.feature, hand_radius=settings.hand_radius)
+                      point_widths=tuple(settings.point_widths), feature=settings.feature, hand_radius=settings.hand_radius,
+                      use_rgb=settings.use_rgb)
     return cfg, ChunkILNet(cfg)
 
 
@@ -170,7 +173,8 @@ def train(recipe_path: Path, name: str, data_paths: list[Path], out_dir: Path, r
         il = load_init_member(member, env_id, out_dir, name)
         for key in ("chunk", "arm_space", "twist_frame", "frame_set"):
             setattr(settings, key, getattr(il.cfg, key))
-        settings.point_widths, settings.feature, settings.hand_radius = list(il.cfg.point_widths), il.cfg.feature, il.cfg.hand_radius
+        settings.point_widths, settings.feature = list(il.cfg.point_widths), il.cfg.feature
+        settings.hand_radius, settings.use_rgb = il.cfg.hand_radius, il.cfg.use_rgb
     plan = PlanSpace(env_id, settings.arm_space, settings.twist_frame)
     data = prepare_chunk_data(samples, plan, settings.chunk, settings.frame_set, settings.finger_switch_weight)
     train_idx, val_idx = split_episodes(samples.arrays["episode"], settings.val_fraction, settings.seed)

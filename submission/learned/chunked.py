@@ -39,6 +39,9 @@ class ChunkConfig:
     """> 0: each hand frame's encoder sees only the points within this many metres of the fingertips (the target
     frame sees all): what the last centimetres of a grasp need is local, and a cabinet's layout far from the
     hand is what differs between train and test objects"""
+    use_rgb: bool = True
+    """False: the encoders see the points' colours as zeros. The cabinet tasks need no colour (the masks name
+    the handle and the link), and 30 train objects each with its own colours let a net tell them apart by colour"""
     arch: str = "chunk"
 
     def to_dict(self) -> dict:
@@ -138,6 +141,7 @@ class ChunkILNet(nn.Module):
         agent_part = (agent[:, self.agent_keep] - self.agent_mean) / self.agent_std
         tips = agent[:, AgentLayout(self.cfg.n_arms).all_tips].reshape(b, -1, 3)
         part = exclusive_parts(seg, valid)
+        rgb = rgb if self.cfg.use_rgb else torch.zeros_like(rgb)
         feats = []
         for f, encoder in enumerate(self.encoders):
             to_f = lambda p, f=f: torch.einsum("bnj,bji->bni", p - origin[:, f, None], rot[:, f])
