@@ -171,10 +171,9 @@ def train(recipe_path: Path, name: str, data_paths: list[Path], out_dir: Path, r
     il = None
     if kind == "dt":  # the DT predicts what its IL member predicts: the data follow the IL's config
         il = load_init_member(member, env_id, out_dir, name)
-        for key in ("chunk", "arm_space", "twist_frame", "frame_set"):
+        for key in ("chunk", "arm_space", "twist_frame", "frame_set", "feature", "hand_radius", "use_rgb"):
             setattr(settings, key, getattr(il.cfg, key))
-        settings.point_widths, settings.feature = list(il.cfg.point_widths), il.cfg.feature
-        settings.hand_radius, settings.use_rgb = il.cfg.hand_radius, il.cfg.use_rgb
+        settings.point_widths = list(il.cfg.point_widths)
     plan = PlanSpace(env_id, settings.arm_space, settings.twist_frame)
     data = prepare_chunk_data(samples, plan, settings.chunk, settings.frame_set, settings.finger_switch_weight)
     train_idx, val_idx = split_episodes(samples.arrays["episode"], settings.val_fraction, settings.seed)
