@@ -1,9 +1,11 @@
 #!/usr/bin/env python
 """Where the milliseconds of one point-cloud env step go, per task.
 
-    python benchmarks/step_profile.py [--steps 100] [--tasks ...] [--out results/bench]
+    python benchmarks/step_profile.py [--steps 100] [--tasks ...] [--policy zero|hrm] [--level 1000] [--out results/bench]
 
-Times, in one process, the parts of `Wrapper2021.step` on zero actions, by wrapping the methods that do them:
+Times, in one process, the parts of `Wrapper2021.step` by wrapping the methods that do them, on zero actions
+(`--policy zero`) or along the HRM's own episode (`--policy hrm`: what an evaluation pays, contacts included;
+the episode ends at its `done` or after `--steps`, and the policy's decision time is its own row):
 
 | part | what is timed |
 |---|---|
@@ -16,6 +18,7 @@ Times, in one process, the parts of `Wrapper2021.step` on zero actions, by wrapp
 | reward | the reward the env was made with: `compute_sparse_reward` as in the evaluator's envs (`--reward-mode dense`: the dense one) |
 | rest of ManiSkill step | everything else inside the ManiSkill3 env's `step` (action handling, info, bookkeeping) |
 | wrapper | `Wrapper2021` itself: action checks, the 2021 info and success latching |
+| policy | the policy's `act` (`--policy hrm` only; not part of the step) |
 
 Writes <out>/step_profile.md and .json. Exclusive times: each part's own time, what it calls that is timed
 separately is subtracted.
@@ -35,6 +38,7 @@ import numpy as np
 from spec2021 import env_ids
 
 PARTS = ("physics", "render", "readback", "points", "masks", "evaluate", "reward", "rest of ManiSkill step", "wrapper")
+POLICIES = ("zero", "hrm")
 
 
 class Profile:
@@ -114,23 +118,39 @@ def instrument(env, profile: Profile) -> None:
     unwrapped.step = timed_inner  # the wrapper calls its env's step through the instance
 
 
-def profile_task(env_id: str, n_steps: int, reward_mode: str = "sparse") -> dict:
+def profile_task(env_id: str, n_steps: int, reward_mode: str = "sparse", policy_kind: str = "zero",
+                 level: int = 1000) -> dict:
+    """Mean ms per step of each part, the whole step, and (hrm) the policy's decision; `steps` taken."""
     import maniskill2021
+    from maniskill2021.evaluation.policies import load_policy
 
+    if policy_kind not in POLICIES:
+        raise ValueError(f"unknown policy {policy_kind!r}; choose one of {POLICIES}")
     env = maniskill2021.make(env_id, obs_mode="pointcloud", reward_mode=reward_mode)
-    env.reset(seed=1000)
+    policy = load_policy("hrm", env_id) if policy_kind == "hrm" else None
+    if policy is not None:
+        policy.reset()
+    obs, _ = env.reset(seed=level)
     profile = Profile()
     instrument(env, profile)
-    action = np.zeros(env.action_space.shape, dtype=np.float32)
-    total = 0.0
+    zero = np.zeros(env.action_space.shape, dtype=np.float32)
+    total, decide, steps = 0.0, 0.0, 0
     for _ in range(n_steps):
         t = time.perf_counter()
+        action = zero if policy is None else policy.act(obs)
+        decide += time.perf_counter() - t
+        t = time.perf_counter()
         with profile.region("wrapper"):
-            env.step(action)
+            obs, _, terminated, truncated, _ = env.step(action)
         total += time.perf_counter() - t
+        steps += 1
+        if policy is not None and (terminated or truncated):
+            break
     env.close()
-    ms = {part: 1000 * profile.totals.get(part, 0.0) / n_steps for part in PARTS}
-    ms["step"] = 1000 * total / n_steps
+    ms = {part: 1000 * profile.totals.get(part, 0.0) / steps for part in PARTS}
+    ms["step"] = 1000 * total / steps
+    ms["policy"] = 1000 * decide / steps
+    ms["steps"] = steps
     return ms
 
 
@@ -140,23 +160,31 @@ def main(argv=None) -> int:
     parser.add_argument("--tasks", nargs="*", default=list(env_ids()))
     parser.add_argument("--reward-mode", default="sparse",
                         help="sparse (default, as the evaluator makes its envs) or dense (what training envs pay)")
+    parser.add_argument("--policy", default="zero", choices=POLICIES,
+                        help="zero actions, or the HRM's own episode (ends at done or after --steps)")
+    parser.add_argument("--level", type=int, default=1000)
     parser.add_argument("--out", type=Path, default=Path("results/bench"))
     args = parser.parse_args(argv)
     rows = {}
     for env_id in args.tasks:
-        rows[env_id] = profile_task(env_id, args.steps, args.reward_mode)
+        rows[env_id] = profile_task(env_id, args.steps, args.reward_mode, args.policy, args.level)
         print(f"done {env_id}", file=sys.stderr)
     lines = ["| part (ms per step) | " + " | ".join(rows) + " |", "|---|" + "---|" * len(rows)]
-    for part in PARTS + ("step",):
-        label = "**whole step**" if part == "step" else part
-        lines.append(f"| {label} | " + " | ".join(f"{rows[e][part]:.2f}" for e in rows) + " |")
-    lines += ["", f"{args.steps} zero-action steps per task from level 1000, one process, point-cloud observations, "
+    shown = PARTS + ("step",) + (("policy", "steps") if args.policy == "hrm" else ())
+    for part in shown:
+        label = {"step": "**whole step**", "policy": "policy decision (not in the step)", "steps": "steps"}.get(part, part)
+        fmt = "{:d}" if part == "steps" else "{:.2f}"
+        lines.append(f"| {label} | " + " | ".join(fmt.format(rows[e][part]) for e in rows) + " |")
+    what = (f"{args.steps} zero-action steps" if args.policy == "zero"
+            else f"the HRM's episode (at most {args.steps} steps)")
+    lines += ["", f"{what} per task from level {args.level}, one process, point-cloud observations, "
               f"{args.reward_mode} reward."]
     table = "\n".join(lines)
     print(table)
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "step_profile.md").write_text(table + "\n")
-    (args.out / "step_profile.json").write_text(json.dumps(rows, indent=1))
+    stem = "step_profile" if args.policy == "zero" else f"step_profile_{args.policy}"
+    (args.out / f"{stem}.md").write_text(table + "\n")
+    (args.out / f"{stem}.json").write_text(json.dumps(rows, indent=1))
     return 0
 
 
