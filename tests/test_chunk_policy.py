@@ -138,6 +138,32 @@ def test_without_rgb_the_colours_do_not_reach_the_encoders():
         assert same != use_rgb
 
 
+def test_layout_jitter_stretches_the_object_about_its_handle_and_keeps_robot_and_handle():
+    from submission.learned.training import jitter_layout, layout_channels
+
+    names = mask_names(DOOR)
+    fixed, centre = layout_channels(DOOR)
+    assert [names[i] for i in fixed] == ["robot", "handle"] and names[centre] == "handle"
+    for task in ("PushChair-v0", "MoveBucket-v0"):  # the goal is in the scene there: stretching would move it
+        with pytest.raises(ValueError, match="masked target part"):
+            layout_channels(task)
+    sample = door_sample(door_agent())
+    xyz, seg, valid = (torch.from_numpy(np.asarray(sample[k]))[None] for k in ("xyz", "seg", "valid"))
+    scales = torch.tensor([[1.2, 0.9, 1.1]])
+    out = jitter_layout(xyz, seg, valid, fixed, centre, scales)[0]
+    handle = seg[0, :, names.index("handle")] & valid[0]
+    robot = seg[0, :, names.index("robot")] & valid[0]
+    body = valid[0] & ~handle & ~robot
+    assert handle.sum() > 0 and body.sum() > 100
+    assert torch.equal(out[handle | robot | ~valid[0]], xyz[0][handle | robot | ~valid[0]])
+    origin = xyz[0][handle].mean(0)
+    assert torch.allclose(out[body] - origin, (xyz[0][body] - origin) * scales[0], atol=1e-5)
+    assert torch.allclose(jitter_layout(xyz, seg, valid, fixed, centre, torch.ones(1, 3)), xyz, atol=1e-6)
+    no_handle = seg.clone()
+    no_handle[..., centre] = False  # nothing to stretch about: the sample stays as it is
+    assert torch.equal(jitter_layout(xyz, no_handle, valid, fixed, centre, scales), xyz)
+
+
 def test_cartesian_arm_head_maps_back_to_the_expert_joint_rates():
     plan = PlanSpace(DOOR, "cartesian", "hand")
     agent = door_agent()
@@ -240,6 +266,17 @@ def test_interrupted_training_resumes_to_the_same_weights(tmp_path):
     resumed = train_policy.train(recipe, "il.pt", [data], tmp_path / "b", tmp_path / "run_b", True, [])
     assert resumed["sha256"] == straight["sha256"]
     assert resumed["settings"]["iters"] == 6 and isinstance(resumed["settings"]["point_widths"], list)
+
+
+def test_layout_jitter_is_a_training_setting_that_changes_the_member(tmp_path):
+    from tools import train_policy
+
+    data = synthetic_samples(tmp_path / "samples.h5")
+    recipe = tiny_recipe(tmp_path)
+    plain = train_policy.train(recipe, "il.pt", [data], tmp_path / "a", tmp_path / "run_a", False, [])
+    jittered = train_policy.train(recipe, "il.pt", [data], tmp_path / "b", tmp_path / "run_b", False, ["layout_jitter=0.2"])
+    assert jittered["settings"]["layout_jitter"] == 0.2 and plain["settings"]["layout_jitter"] == 0.0
+    assert jittered["sha256"] != plain["sha256"]
 
 
 def test_dt_member_starts_from_its_il_and_the_ensemble_runs_both(tmp_path):

@@ -24,6 +24,8 @@ import torch
 from submission.learned.training import (
     device_of,
     fit_resumable,
+    jitter_layout,
+    layout_channels,
     load_samples,
     prepare_chunk_data,
     save_curve,
@@ -56,6 +58,9 @@ class MemberSettings:
     """> 0: the hand frames see only points this close to the fingertips (metres)"""
     use_rgb: bool = True
     """False: the point encoders see no colour"""
+    layout_jitter: float = 0.0
+    """> 0 (cabinets): each training sample's object, all but its handle, is stretched about the handle by a factor
+    in [exp(-x), exp(x)] per axis (training only; see training.jitter_layout)"""
     finger_switch_weight: float = 5.0
     finger_loss_weight: float = 1.0
     val_fraction: float = 0.1
@@ -194,6 +199,7 @@ def train(recipe_path: Path, name: str, data_paths: list[Path], out_dir: Path, r
     opt = torch.optim.AdamW(net.parameters(), lr=settings.lr, weight_decay=settings.weight_decay)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, settings.iters)
     head = net if kind == "il" else net.il
+    channels = layout_channels(env_id) if settings.layout_jitter > 0 else None
 
     def loss_of(idx: np.ndarray, subsample: bool):
         # IL rows (B,); DT windows (B, context) of consecutive rows: one batch path for both
@@ -201,6 +207,10 @@ def train(recipe_path: Path, name: str, data_paths: list[Path], out_dir: Path, r
         xs, ys = data.batch(rows.reshape(-1))
         if subsample:
             xs = subsample_points(xs[:5], settings.train_points, rng) + xs[5:]
+            if channels is not None:  # one stretch per DT window: its steps see one object
+                scales = np.exp(rng.uniform(-settings.layout_jitter, settings.layout_jitter, (len(rows), 3)))
+                scales = torch.from_numpy(np.repeat(scales, rows.size // len(rows), 0).astype(np.float32))
+                xs[0] = jitter_layout(xs[0], xs[2], xs[3], *channels, scales)
         xs = [x.reshape(*rows.shape, *x.shape[1:]).to(device) for x in xs]
         targets, fingers, finger_weights, valid = [y.reshape(*rows.shape, *y.shape[1:]).to(device) for y in ys]
         return chunk_loss(head, net(*xs), targets, fingers, valid, finger_weights, settings.finger_loss_weight)

@@ -49,6 +49,38 @@ def subsample_points(xs: list[torch.Tensor], n_points: int, rng: np.random.Rando
             valid.index_select(-1, keep), agent]
 
 
+def layout_channels(env_id: str) -> tuple[tuple[int, ...], int]:
+    """(channels that stay put, channel the stretch is centred on) for `jitter_layout`: the robot and the target
+    part (the handle) stay, the rest of the object moves. Only where the target is a 2021 mask (the cabinets): on
+    PushChair and MoveBucket the target is unmasked and the goal is itself in the scene, so stretching the scene
+    would move the goal and the expert's labels would no longer fit it."""
+    from spec2021 import ROBOT_MASK, task_spec
+
+    from .sampler import mask_names
+
+    names = mask_names(env_id)
+    target = task_spec(env_id).target_points[0]
+    if target not in task_spec(env_id).masks or target == ROBOT_MASK:
+        raise ValueError(f"layout_jitter needs a masked target part; {env_id}'s target points are {target!r}")
+    return (names.index(ROBOT_MASK), names.index(target)), names.index(target)
+
+
+def jitter_layout(xyz: torch.Tensor, seg: torch.Tensor, valid: torch.Tensor, fixed: tuple[int, ...], centre: int,
+                  scales: torch.Tensor) -> torch.Tensor:
+    """Stretch each sample's scene about its target part by per-axis `scales` (B, 3) (world axes: the 2021 cabinets
+    stand at the origin, axis-aligned), keeping the points in the `fixed` channels (the robot, the target part).
+
+    A train object's body then differs from one sample to the next while the hand, the handle and the expert's
+    labels do not: a cabinet's size and layout, which is what differs on new objects, stop telling the policy
+    what to do. xyz (B, N, 3), seg (B, N, K), valid (B, N)."""
+    part = seg[..., centre] & valid
+    count = part.sum(-1, keepdim=True)
+    origin = (xyz * part.unsqueeze(-1)).sum(-2) / count.clamp(min=1)
+    moved = (xyz - origin[:, None]) * scales[:, None] + origin[:, None]
+    move = valid & ~seg[..., list(fixed)].any(-1) & (count > 0)  # no target part seen: nothing to stretch about
+    return torch.where(move.unsqueeze(-1), moved, xyz)
+
+
 def lookahead_fingers(action: np.ndarray, episode: np.ndarray, t: np.ndarray, finger_dims: list[int], k: int) -> np.ndarray:
     """Finger labels taken k steps ahead within each episode (the last step's beyond the end).
 
