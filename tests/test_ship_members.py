@@ -26,10 +26,11 @@ def folders(tmp_path):
 def test_shipping_replaces_the_tasks_members_and_records_new_probes(folders):
     shipped, trained = folders
     (shipped / PROBE_FILE).write_text("{}")
+    before = sorted(m["file"] for m in members_for("OpenCabinetDoor", shipped))
     names = ship(trained, "OpenCabinetDoor-v0", shipped)
-    assert names == ["door_chunk_dt_s1.pt", "door_chunk_il_s1.pt"]
+    assert names == [f.replace("_s0", "_s1") for f in before] and len(names) == 2
     door = [m["file"] for m in read_manifest(shipped)["members"] if m["task"] == "OpenCabinetDoor"]
-    assert sorted(door) == names and not (shipped / "door_chunk_il_s0.pt").exists()
+    assert sorted(door) == names and not any((shipped / f).exists() for f in before)
     assert {m["task"] for m in read_manifest(shipped)["members"]} == {"OpenCabinetDoor", "OpenCabinetDrawer",
                                                                        "PushChair", "MoveBucket"}
     assert set(json.loads((shipped / PROBE_FILE).read_text())) == {"OpenCabinetDoor", "OpenCabinetDrawer",
@@ -39,7 +40,8 @@ def test_shipping_replaces_the_tasks_members_and_records_new_probes(folders):
 def test_a_corrupt_member_is_refused_before_anything_changes(folders):
     shipped, trained = folders
     before = (shipped / "manifest.json").read_text()
-    (trained / "door_chunk_il_s1.pt").write_bytes(b"not a checkpoint")
-    with pytest.raises(WeightsError, match="door_chunk_il_s1.pt"):
+    il = next(m["file"] for m in members_for("OpenCabinetDoor", trained) if m["kind"] == "il")
+    (trained / il).write_bytes(b"not a checkpoint")
+    with pytest.raises(WeightsError, match=il):
         ship(trained, "OpenCabinetDoor-v0", shipped)
-    assert (shipped / "manifest.json").read_text() == before and not (shipped / "door_chunk_il_s1.pt").exists()
+    assert (shipped / "manifest.json").read_text() == before and not (shipped / il).exists()

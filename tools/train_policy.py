@@ -3,8 +3,8 @@
 member that starts from it. Writes the checkpoint and its manifest entry (with the member's settings, typed, so
 it can be retrained from the entry alone), loss curves and a resumable training state under --run-dir.
 
-    python tools/train_policy.py --recipe weights/recipes/OpenCabinetDoor-v0.json --member door_chunk_il_s0.pt \
-        --run-dir runs/door_chunk_il_s0 --resume
+    python tools/train_policy.py --recipe weights/recipes/OpenCabinetDoor-v0.json --member door_joint_il_s0.pt \
+        --run-dir runs/door_joint_il_s0 --resume
 (--data defaults to the samples of the recipe's demo sets.)
 Ablations override settings and write elsewhere:
     python tools/train_policy.py ... --set chunk=1 --set arm_space=joint --name door_joint.pt --out-dir runs/ablation
