@@ -20,8 +20,8 @@ the episode ends at its `done` or after `--steps`, and the policy's decision tim
 | wrapper | `Wrapper2021` itself: action checks, the 2021 info and success latching |
 | policy | the policy's `act` (`--policy hrm` only; not part of the step) |
 
-Writes <out>/step_profile.md and .json. Exclusive times: each part's own time, what it calls that is timed
-separately is subtracted.
+Writes <out>/step_profile.md and .json (`--policy hrm`: step_profile_hrm.md and .json). Exclusive times: each
+part's own time, what it calls that is timed separately is subtracted.
 """
 from __future__ import annotations
 

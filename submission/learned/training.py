@@ -58,9 +58,9 @@ def layout_channels(env_id: str) -> tuple[tuple[int, ...], int]:
 
     from .sampler import mask_names
 
-    names = mask_names(env_id)
-    target = task_spec(env_id).target_points[0]
-    if target not in task_spec(env_id).masks or target == ROBOT_MASK:
+    names, spec = mask_names(env_id), task_spec(env_id)
+    target = spec.target_points[0]
+    if target not in spec.masks or target == ROBOT_MASK:
         raise ValueError(f"layout_jitter needs a masked target part; {env_id}'s target points are {target!r}")
     return (names.index(ROBOT_MASK), names.index(target)), names.index(target)
 
