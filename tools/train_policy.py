@@ -24,12 +24,14 @@ import torch
 from submission.learned.training import (
     device_of,
     fit_resumable,
+    handle_channel,
     jitter_layout,
     layout_channels,
     load_samples,
     prepare_chunk_data,
     save_curve,
     split_episodes,
+    squash_handle,
     subsample_points,
     write_history,
 )
@@ -61,6 +63,12 @@ class MemberSettings:
     layout_jitter: float = 0.0
     """> 0 (cabinets): each training sample's object, all but its handle, is stretched about the handle by a factor
     in [exp(-x), exp(x)] per axis (training only; see training.jitter_layout)"""
+    layout_jitter_keep: list = field(default_factory=list)
+    """masks that layout_jitter leaves in place besides the robot and the handle (a door: ["target_link"], its leaf)"""
+    handle_squash: float = 0.0
+    """> 0 (cabinets): the share of training samples whose handle is shortened along its long axis to a length
+    drawn log-uniformly from `handle_squash_lengths` (training only; see training.squash_handle)"""
+    handle_squash_lengths: list = field(default_factory=lambda: [0.03, 0.15])
     finger_switch_weight: float = 5.0
     finger_loss_weight: float = 1.0
     val_fraction: float = 0.1
@@ -76,8 +84,8 @@ class MemberSettings:
 def parse_value(text: str, like):
     if isinstance(like, bool):
         return text.lower() in ("1", "true", "yes")
-    if isinstance(like, list):
-        return [type(like[0])(x) for x in text.split(",")]
+    if isinstance(like, list):  # an empty default holds names
+        return [type(like[0])(x) if like else x for x in text.split(",") if x]
     return type(like)(text)
 
 
@@ -199,7 +207,10 @@ def train(recipe_path: Path, name: str, data_paths: list[Path], out_dir: Path, r
     opt = torch.optim.AdamW(net.parameters(), lr=settings.lr, weight_decay=settings.weight_decay)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, settings.iters)
     head = net if kind == "il" else net.il
-    channels = layout_channels(env_id) if settings.layout_jitter > 0 else None
+    channels = layout_channels(env_id, tuple(settings.layout_jitter_keep)) if settings.layout_jitter > 0 else None
+    handle = handle_channel(env_id) if settings.handle_squash > 0 else None
+    if handle is not None and not 0 < settings.handle_squash_lengths[0] <= settings.handle_squash_lengths[-1]:
+        raise SystemExit(f"handle_squash_lengths must be [shortest, longest] > 0 metres, not {settings.handle_squash_lengths}")
 
     def loss_of(idx: np.ndarray, subsample: bool):
         # IL rows (B,); DT windows (B, context) of consecutive rows: one batch path for both
@@ -211,6 +222,12 @@ def train(recipe_path: Path, name: str, data_paths: list[Path], out_dir: Path, r
                 scales = np.exp(rng.uniform(-settings.layout_jitter, settings.layout_jitter, (len(rows), 3)))
                 scales = torch.from_numpy(np.repeat(scales, rows.size // len(rows), 0).astype(np.float32))
                 xs[0] = jitter_layout(xs[0], xs[2], xs[3], *channels, scales)
+            if handle is not None:  # one length per DT window, as above
+                low, high = np.log(settings.handle_squash_lengths[0]), np.log(settings.handle_squash_lengths[-1])
+                lengths = np.where(rng.uniform(size=len(rows)) < settings.handle_squash,
+                                   np.exp(rng.uniform(low, high, len(rows))), np.inf)
+                lengths = torch.from_numpy(np.repeat(lengths, rows.size // len(rows)).astype(np.float32))
+                xs[0] = squash_handle(xs[0], xs[2], xs[3], handle, lengths)
         xs = [x.reshape(*rows.shape, *x.shape[1:]).to(device) for x in xs]
         targets, fingers, finger_weights, valid = [y.reshape(*rows.shape, *y.shape[1:]).to(device) for y in ys]
         return chunk_loss(head, net(*xs), targets, fingers, valid, finger_weights, settings.finger_loss_weight)

@@ -49,11 +49,12 @@ def subsample_points(xs: list[torch.Tensor], n_points: int, rng: np.random.Rando
             valid.index_select(-1, keep), agent]
 
 
-def layout_channels(env_id: str) -> tuple[tuple[int, ...], int]:
-    """(channels that stay put, channel the stretch is centred on) for `jitter_layout`: the robot and the target
-    part (the handle) stay, the rest of the object moves. Only where the target is a 2021 mask (the cabinets): on
-    PushChair and MoveBucket the target is unmasked and the goal is itself in the scene, so stretching the scene
-    would move the goal and the expert's labels would no longer fit it."""
+def layout_channels(env_id: str, keep: tuple[str, ...] = ()) -> tuple[tuple[int, ...], int]:
+    """(channels that stay put, channel the stretch is centred on) for `jitter_layout`: the robot, the target part
+    (the handle) and the masks named in `keep` stay, the rest of the object moves. A door keeps its leaf too: the
+    leaf's width is the radius the hinge sets for the expert's arc, so stretching it would leave the labels wrong.
+    Only where the target is a 2021 mask (the cabinets): on PushChair and MoveBucket the target is unmasked and the
+    goal is itself in the scene, so stretching the scene would move the goal and the labels would no longer fit."""
     from spec2021 import ROBOT_MASK, task_spec
 
     from .sampler import mask_names
@@ -62,7 +63,47 @@ def layout_channels(env_id: str) -> tuple[tuple[int, ...], int]:
     target = spec.target_points[0]
     if target not in spec.masks or target == ROBOT_MASK:
         raise ValueError(f"layout_jitter needs a masked target part; {env_id}'s target points are {target!r}")
-    return (names.index(ROBOT_MASK), names.index(target)), names.index(target)
+    unknown = [k for k in keep if k not in names]
+    if unknown:
+        raise ValueError(f"layout_jitter_keep: {unknown} are not masks of {env_id}; its masks are {list(names)}")
+    return tuple(dict.fromkeys((names.index(ROBOT_MASK), names.index(target)) + tuple(names.index(k) for k in keep))), \
+        names.index(target)
+
+
+def handle_channel(env_id: str) -> int:
+    """The channel of the part the hand grasps, for `squash_handle` (the cabinets' handle)."""
+    from spec2021 import task_spec
+
+    from .sampler import mask_names
+
+    names, target = mask_names(env_id), task_spec(env_id).target_points[0]
+    if target not in names:
+        raise ValueError(f"handle_squash needs a masked handle; {env_id}'s target points are {target!r}")
+    return names.index(target)
+
+
+def squash_handle(xyz: torch.Tensor, seg: torch.Tensor, valid: torch.Tensor, channel: int,
+                  lengths: torch.Tensor) -> torch.Tensor:
+    """Shorten each sample's handle along its long axis to `lengths` (B,) metres, about its centroid; nothing else
+    moves, and a handle already no longer than its length is left as it is.
+
+    The expert grasps a handle at its centre whatever its length, so its labels fit a shortened handle too: a
+    policy trained on long bars alone then also sees bars as short as a knob's cap (new handles are often shorter
+    than any seen in training). The long axis is the handle points' principal axis (well defined for a bar, and
+    it turns with an opening door's leaf). xyz (B, N, 3), seg (B, N, K), valid (B, N)."""
+    part = seg[..., channel] & valid
+    weight = part.to(xyz.dtype).unsqueeze(-1)
+    count = weight.sum(-2).clamp(min=1)
+    centre = (xyz * weight).sum(-2) / count
+    offset = (xyz - centre[:, None]) * weight
+    cov = offset.transpose(-1, -2) @ offset / count[..., None]
+    axis = torch.linalg.eigh(cov)[1][..., -1]  # (B, 3): eigenvalues ascend
+    along = ((xyz - centre[:, None]) * axis[:, None]).sum(-1)  # (B, N)
+    big = torch.finfo(xyz.dtype).max
+    extent = torch.where(part, along, -big).amax(-1) - torch.where(part, along, big).amin(-1)
+    scale = torch.where((part.sum(-1) >= 3) & (extent > lengths), lengths / extent.clamp(min=1e-6), 1.0)
+    moved = xyz + ((scale[:, None] - 1) * along).unsqueeze(-1) * axis[:, None]
+    return torch.where(part.unsqueeze(-1), moved, xyz)
 
 
 def jitter_layout(xyz: torch.Tensor, seg: torch.Tensor, valid: torch.Tensor, fixed: tuple[int, ...], centre: int,
