@@ -164,6 +164,56 @@ def test_layout_jitter_stretches_the_object_about_its_handle_and_keeps_robot_and
     assert torch.equal(jitter_layout(xyz, no_handle, valid, fixed, centre, scales), xyz)
 
 
+def test_layout_jitter_can_keep_the_door_leaf_in_place_and_refuses_unknown_masks():
+    from submission.learned.training import layout_channels
+
+    names = mask_names(DOOR)
+    fixed, centre = layout_channels(DOOR, ("target_link",))
+    assert [names[i] for i in fixed] == ["robot", "handle", "target_link"] and names[centre] == "handle"
+    assert layout_channels(DOOR, ("handle",))[0] == layout_channels(DOOR)[0]  # no channel twice
+    with pytest.raises(ValueError, match="not masks of"):
+        layout_channels(DOOR, ("hinge",))
+
+
+def handle_extent(xyz: torch.Tensor, part: torch.Tensor) -> tuple[float, torch.Tensor]:
+    """Length of the points `part` along their principal axis, and that axis."""
+    pts = xyz[part] - xyz[part].mean(0)
+    axis = torch.linalg.svd(pts, full_matrices=False)[2][0]
+    along = pts @ axis
+    return float(along.max() - along.min()), axis
+
+
+def test_handle_squash_shortens_the_handle_along_its_long_axis_about_its_centre_and_moves_nothing_else():
+    from submission.learned.training import handle_channel, squash_handle
+
+    names = mask_names(DOOR)
+    channel = handle_channel(DOOR)
+    assert names[channel] == "handle"
+    for task in ("PushChair-v0", "MoveBucket-v0"):
+        with pytest.raises(ValueError, match="handle_squash needs a masked target"):
+            handle_channel(task)
+    sample = door_sample(door_agent())
+    xyz, seg, valid = (torch.from_numpy(np.asarray(sample[k]))[None] for k in ("xyz", "seg", "valid"))
+    turn = torch.from_numpy(fr.base_rotation(0.7).astype(np.float32))  # a leaf turned open: the bar turns with it
+    xyz = xyz @ turn.T
+    xyz, seg, valid = xyz.repeat(3, 1, 1), seg.repeat(3, 1, 1), valid.repeat(3, 1)
+    part = seg[0, :, channel] & valid[0]
+    before, axis = handle_extent(xyz[0], part)
+    assert before > 0.2 and abs(float(axis @ turn[:, 1])) > 0.99  # a bar along the turned y axis
+    out = squash_handle(xyz, seg, valid, channel, torch.tensor([0.04, float("inf"), 1.0]))
+    after, _ = handle_extent(out[0], part)
+    assert after == pytest.approx(0.04, abs=0.005)
+    assert torch.allclose(out[0][part].mean(0), xyz[0][part].mean(0), atol=1e-5)
+    across = (out[0][part] - xyz[0][part]) @ torch.linalg.svd(torch.stack([axis]), full_matrices=True)[2][1:].T
+    assert torch.allclose(across, torch.zeros_like(across), atol=1e-5)  # points move along the bar only
+    assert torch.equal(out[0][~part], xyz[0][~part])
+    assert torch.equal(out[1], xyz[1]) and torch.equal(out[2], xyz[2])  # no length / longer than the handle
+    few = seg.clone()
+    few[0, :, channel] = False
+    few[0, :2, channel] = True  # too few handle points to have an axis
+    assert torch.equal(squash_handle(xyz, few, valid, channel, torch.full((3,), 0.04))[0], xyz[0])
+
+
 def test_cartesian_arm_head_maps_back_to_the_expert_joint_rates():
     plan = PlanSpace(DOOR, "cartesian", "hand")
     agent = door_agent()
@@ -277,6 +327,22 @@ def test_layout_jitter_is_a_training_setting_that_changes_the_member(tmp_path):
     jittered = train_policy.train(recipe, "il.pt", [data], tmp_path / "b", tmp_path / "run_b", False, ["layout_jitter=0.2"])
     assert jittered["settings"]["layout_jitter"] == 0.2 and plain["settings"]["layout_jitter"] == 0.0
     assert jittered["sha256"] != plain["sha256"]
+
+
+def test_handle_squash_and_layout_jitter_keep_are_training_settings(tmp_path):
+    from tools import train_policy
+
+    data = synthetic_samples(tmp_path / "samples.h5")
+    recipe = tiny_recipe(tmp_path)
+    plain = train_policy.train(recipe, "il.pt", [data], tmp_path / "a", tmp_path / "run_a", False, [])
+    squashed = train_policy.train(recipe, "il.pt", [data], tmp_path / "b", tmp_path / "run_b", False,
+                                  ["handle_squash=1.0", "layout_jitter=0.2", "layout_jitter_keep=target_link"])
+    assert squashed["settings"]["handle_squash"] == 1.0 and squashed["settings"]["layout_jitter_keep"] == ["target_link"]
+    assert plain["settings"]["handle_squash"] == 0.0 and plain["settings"]["layout_jitter_keep"] == []
+    assert squashed["sha256"] != plain["sha256"]
+    with pytest.raises(SystemExit, match="handle_squash_lengths"):
+        train_policy.train(recipe, "il.pt", [data], tmp_path / "c", tmp_path / "run_c", False,
+                           ["handle_squash=0.5", "handle_squash_lengths=0.1,0.0"])
 
 
 def test_dt_member_starts_from_its_il_and_the_ensemble_runs_both(tmp_path):

@@ -49,12 +49,11 @@ def subsample_points(xs: list[torch.Tensor], n_points: int, rng: np.random.Rando
             valid.index_select(-1, keep), agent]
 
 
-def layout_channels(env_id: str, keep: tuple[str, ...] = ()) -> tuple[tuple[int, ...], int]:
-    """(channels that stay put, channel the stretch is centred on) for `jitter_layout`: the robot, the target part
-    (the handle) and the masks named in `keep` stay, the rest of the object moves. A door keeps its leaf too: the
-    leaf's width is the radius the hinge sets for the expert's arc, so stretching it would leave the labels wrong.
-    Only where the target is a 2021 mask (the cabinets): on PushChair and MoveBucket the target is unmasked and the
-    goal is itself in the scene, so stretching the scene would move the goal and the labels would no longer fit."""
+def masked_target(env_id: str, setting: str) -> tuple[tuple[str, ...], str]:
+    """(the task's sample channels, its target part) where the target is a 2021 mask (the cabinets' handle), for
+    the settings that move points relative to it; else a ValueError naming `setting`. On PushChair and MoveBucket
+    the target is unmasked or a colour marker and the goal is itself in the scene: moving it would leave the
+    expert's labels wrong."""
     from spec2021 import ROBOT_MASK, task_spec
 
     from .sampler import mask_names
@@ -62,23 +61,27 @@ def layout_channels(env_id: str, keep: tuple[str, ...] = ()) -> tuple[tuple[int,
     names, spec = mask_names(env_id), task_spec(env_id)
     target = spec.target_points[0]
     if target not in spec.masks or target == ROBOT_MASK:
-        raise ValueError(f"layout_jitter needs a masked target part; {env_id}'s target points are {target!r}")
+        raise ValueError(f"{setting} needs a masked target part; {env_id}'s target points are {target!r}")
+    return names, target
+
+
+def layout_channels(env_id: str, keep: tuple[str, ...] = ()) -> tuple[tuple[int, ...], int]:
+    """(channels that stay put, channel the stretch is centred on) for `jitter_layout`: the robot, the target part
+    (the handle) and the masks named in `keep` stay, the rest of the object moves. A door keeps its leaf too: the
+    leaf's width is the radius the hinge sets for the expert's arc, so stretching it would leave the labels wrong."""
+    from spec2021 import ROBOT_MASK
+
+    names, target = masked_target(env_id, "layout_jitter")
     unknown = [k for k in keep if k not in names]
     if unknown:
         raise ValueError(f"layout_jitter_keep: {unknown} are not masks of {env_id}; its masks are {list(names)}")
-    return tuple(dict.fromkeys((names.index(ROBOT_MASK), names.index(target)) + tuple(names.index(k) for k in keep))), \
-        names.index(target)
+    fixed = (names.index(ROBOT_MASK), names.index(target)) + tuple(names.index(k) for k in keep)
+    return tuple(dict.fromkeys(fixed)), names.index(target)
 
 
 def handle_channel(env_id: str) -> int:
     """The channel of the part the hand grasps, for `squash_handle` (the cabinets' handle)."""
-    from spec2021 import task_spec
-
-    from .sampler import mask_names
-
-    names, target = mask_names(env_id), task_spec(env_id).target_points[0]
-    if target not in names:
-        raise ValueError(f"handle_squash needs a masked handle; {env_id}'s target points are {target!r}")
+    names, target = masked_target(env_id, "handle_squash")
     return names.index(target)
 
 
