@@ -109,3 +109,23 @@ def text_table(summary: dict) -> str:
     head = "  ".join(c.rjust(w) for (c, _), w in zip(cols, widths))
     row = "  ".join(("-" if v is None else f"{v:.3f}").rjust(w) for (_, v), w in zip(cols, widths))
     return head + "\n" + row
+
+
+def family_table(runs: list[tuple[str, list[dict]]], family_of) -> str:
+    """Markdown: episodes solved per object family, one column per run (label, episodes), one row per
+    (task, split, family); `family_of(episode)` names an episode's family (e.g. its layout and handle styles).
+    Where a run has no episode of a family its cell is "-"."""
+    counts: dict = defaultdict(lambda: defaultdict(lambda: [0, 0]))
+    for label, episodes in runs:
+        for ep in episodes:
+            cell = counts[(ep["env_id"], ep["split"], family_of(ep))][label]
+            cell[0] += bool(ep.get("success"))
+            cell[1] += 1
+    order = {split: i for i, split in enumerate(SPLITS)}
+    keys = sorted(counts, key=lambda k: (k[0], order.get(k[1], len(order)), k[2]))
+    labels = [label for label, _ in runs]
+    lines = ["| task | split | family | " + " | ".join(labels) + " |", "|---|---|---|" + "---|" * len(labels)]
+    for key in keys:
+        cells = [f"{counts[key][lab][0]}/{counts[key][lab][1]}" if lab in counts[key] else "-" for lab in labels]
+        lines.append(f"| {task_spec(key[0]).name} | {key[1]} | {key[2]} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
