@@ -404,4 +404,15 @@ def test_every_shipped_recipe_names_its_demo_sets_and_members():
         recipe = json.loads(path.read_text())
         assert path.stem == recipe["env_id"]
         assert demo_sets(recipe)
-        assert [m["kind"] for m in recipe["members"]] == ["il", "dt"]
+        members = recipe["members"]
+        assert members and [m["kind"] for m in members] == ["il", "dt"] * (len(members) // 2)
+        for il, dt in zip(members[::2], members[1::2]):  # each DT starts from the IL before it
+            assert dt["init"] == il["file"]
+
+
+def test_manifest_dataset_paths_read_from_the_project_root():
+    from tools import train_policy
+
+    inside = train_policy.ROOT / "demos" / "OpenCabinetDoor-v0" / "samples.h5"
+    assert train_policy.project_relative(inside) == "demos/OpenCabinetDoor-v0/samples.h5"
+    assert train_policy.project_relative(Path("/elsewhere/samples.h5")) == "/elsewhere/samples.h5"

@@ -28,7 +28,7 @@ def test_shipping_replaces_the_tasks_members_and_records_new_probes(folders):
     (shipped / PROBE_FILE).write_text("{}")
     before = sorted(m["file"] for m in members_for("OpenCabinetDoor", shipped))
     names = ship(trained, "OpenCabinetDoor-v0", shipped)
-    assert names == [f.replace("_s0", "_s1") for f in before] and len(names) == 2
+    assert names == [f.replace("_s0", "_s1") for f in before] and len(names) == len(before) >= 2
     door = [m["file"] for m in read_manifest(shipped)["members"] if m["task"] == "OpenCabinetDoor"]
     assert sorted(door) == names and not any((shipped / f).exists() for f in before)
     assert {m["task"] for m in read_manifest(shipped)["members"]} == {"OpenCabinetDoor", "OpenCabinetDrawer",

@@ -105,6 +105,12 @@ def demo_sets(recipe: dict) -> list[dict]:
     return sets
 
 
+def project_relative(path: Path) -> str:
+    """A path inside the project as it reads from the project root (a manifest is read on other machines)."""
+    path = Path(path).absolute()
+    return str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else str(path)
+
+
 def recipe_samples(recipe: dict) -> list[Path]:
     return [ROOT / s["out"] / "samples.h5" for s in demo_sets(recipe)]
 
@@ -258,7 +264,7 @@ def train(recipe_path: Path, name: str, data_paths: list[Path], out_dir: Path, r
     entry = save_member(net.cpu(), kind, config, env_id, out_dir, file, {
         "val_loss": best, "init_from": member.get("init"), "recipe": {"path": str(recipe_path), "member": name},
         "settings": asdict(settings),
-        "dataset": {"path": [str(d) for d in data_paths], "samples": len(samples), "train": int(len(train_idx)),
+        "dataset": {"path": [project_relative(d) for d in data_paths], "samples": len(samples), "train": int(len(train_idx)),
                     "sha256": samples.digest},
         "training": {"iterations": settings.iters, "seconds_this_run": round(time.time() - start, 1),
                      "seconds_total": history[-1]["seconds"] if history else None, "device": str(device)}})
