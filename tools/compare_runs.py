@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from functools import lru_cache
 from pathlib import Path
 
 from maniskill2021.evaluation.report import comparison_table, family_table
@@ -35,6 +36,7 @@ def load_episodes(folder: Path) -> list[dict]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
+@lru_cache(maxsize=None)  # one lookup per model, not per episode
 def procedural_family(task: str, split: str, model_id: str, version: int) -> str:
     """"<layout>, <target handle styles>" of a procedural model."""
     from maniskill2021.objects import procedural

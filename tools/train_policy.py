@@ -105,6 +105,11 @@ def demo_sets(recipe: dict) -> list[dict]:
     return sets
 
 
+def per_batch_row(draws: np.ndarray, rows: np.ndarray) -> torch.Tensor:
+    """Draws made one per IL row or DT window (`rows` (B,) or (B, context)), repeated for each row of the batch."""
+    return torch.from_numpy(np.repeat(draws, rows.size // len(rows), 0).astype(np.float32))
+
+
 def project_relative(path: Path) -> str:
     """A path inside the project as it reads from the project root (a manifest is read on other machines)."""
     path = Path(path).absolute()
@@ -226,14 +231,12 @@ def train(recipe_path: Path, name: str, data_paths: list[Path], out_dir: Path, r
             xs = subsample_points(xs[:5], settings.train_points, rng) + xs[5:]
             if channels is not None:  # one stretch per DT window: its steps see one object
                 scales = np.exp(rng.uniform(-settings.layout_jitter, settings.layout_jitter, (len(rows), 3)))
-                scales = torch.from_numpy(np.repeat(scales, rows.size // len(rows), 0).astype(np.float32))
-                xs[0] = jitter_layout(xs[0], xs[2], xs[3], *channels, scales)
+                xs[0] = jitter_layout(xs[0], xs[2], xs[3], *channels, per_batch_row(scales, rows))
             if handle is not None:  # one length per DT window, as above
                 low, high = np.log(settings.handle_squash_lengths[0]), np.log(settings.handle_squash_lengths[-1])
                 lengths = np.where(rng.uniform(size=len(rows)) < settings.handle_squash,
                                    np.exp(rng.uniform(low, high, len(rows))), np.inf)
-                lengths = torch.from_numpy(np.repeat(lengths, rows.size // len(rows)).astype(np.float32))
-                xs[0] = squash_handle(xs[0], xs[2], xs[3], handle, lengths)
+                xs[0] = squash_handle(xs[0], xs[2], xs[3], handle, per_batch_row(lengths, rows))
         xs = [x.reshape(*rows.shape, *x.shape[1:]).to(device) for x in xs]
         targets, fingers, finger_weights, valid = [y.reshape(*rows.shape, *y.shape[1:]).to(device) for y in ys]
         return chunk_loss(head, net(*xs), targets, fingers, valid, finger_weights, settings.finger_loss_weight)
@@ -262,7 +265,7 @@ def train(recipe_path: Path, name: str, data_paths: list[Path], out_dir: Path, r
     write_history(history, run_dir / "history.jsonl")
     file = save_as or name
     entry = save_member(net.cpu(), kind, config, env_id, out_dir, file, {
-        "val_loss": best, "init_from": member.get("init"), "recipe": {"path": str(recipe_path), "member": name},
+        "val_loss": best, "init_from": member.get("init"), "recipe": {"path": project_relative(recipe_path), "member": name},
         "settings": asdict(settings),
         "dataset": {"path": [project_relative(d) for d in data_paths], "samples": len(samples), "train": int(len(train_idx)),
                     "sha256": samples.digest},

@@ -101,7 +101,7 @@ def squash_handle(xyz: torch.Tensor, seg: torch.Tensor, valid: torch.Tensor, cha
     offset = (xyz - centre[:, None]) * weight
     cov = offset.transpose(-1, -2) @ offset / count[..., None]
     axis = torch.linalg.eigh(cov)[1][..., -1]  # (B, 3): eigenvalues ascend
-    along = ((xyz - centre[:, None]) * axis[:, None]).sum(-1)  # (B, N)
+    along = (offset * axis[:, None]).sum(-1)  # (B, N); zero off the handle, where nothing moves
     big = torch.finfo(xyz.dtype).max
     extent = torch.where(part, along, -big).amax(-1) - torch.where(part, along, big).amin(-1)
     scale = torch.where((part.sum(-1) >= 3) & (extent > lengths), lengths / extent.clamp(min=1e-6), 1.0)
