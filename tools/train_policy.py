@@ -27,8 +27,10 @@ from submission.learned.training import (
     handle_channel,
     jitter_layout,
     layout_channels,
+    leads_to_switch,
     load_samples,
     prepare_chunk_data,
+    row_probabilities,
     save_curve,
     split_episodes,
     squash_handle,
@@ -70,6 +72,9 @@ class MemberSettings:
     drawn log-uniformly from `handle_squash_lengths` (training only; see training.squash_handle)"""
     handle_squash_lengths: list = field(default_factory=lambda: [0.03, 0.15])
     finger_switch_weight: float = 5.0
+    grasp_oversample: float = 1.0
+    """> 1: training rows whose chunk holds a finger switch (the final approach and the grasp) are drawn this many
+    times as often as the others (DT: windows ending on such rows)"""
     finger_loss_weight: float = 1.0
     val_fraction: float = 0.1
     val_rows: int = 1024
@@ -248,6 +253,7 @@ def train(recipe_path: Path, name: str, data_paths: list[Path], out_dir: Path, r
         total = sum(float(loss_of(val_idx[s:s + step], False)) * len(val_idx[s:s + step]) for s in range(0, len(val_idx), step))
         return total / len(val_idx)
 
+    draw = row_probabilities(leads_to_switch(data.fingers[train_idx], data.valid[train_idx]), settings.grasp_oversample)
     run_dir.mkdir(parents=True, exist_ok=True)
     start = time.time()
     if export:  # the best state so far of a run in progress, e.g. to evaluate it while it trains on
@@ -256,7 +262,7 @@ def train(recipe_path: Path, name: str, data_paths: list[Path], out_dir: Path, r
         settings.iters = state["iter"]
     else:
         history, best, best_state, finished = fit_resumable(
-            net, opt, sched, lambda: loss_of(rng.choice(train_idx, settings.batch), True), val_loss, settings.iters,
+            net, opt, sched, lambda: loss_of(rng.choice(train_idx, settings.batch, p=draw), True), val_loss, settings.iters,
             settings.eval_every, run_dir / "training_state.pt", resume, rng, f"train {kind} {name}", stop_after=stop_after)
         if not finished:
             return None

@@ -322,6 +322,24 @@ def prepare_chunk_data(samples: Samples, plan, chunk: int, frame_set: str, finge
                      switch_weights(fingers, safe, finger_switch_weight).astype(np.float32), rows >= 0)
 
 
+def leads_to_switch(fingers: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """(M,) True for the rows whose chunk holds a change of the finger command: the last `chunk` steps before a
+    grasp closes (or a hand lets go). fingers (M, chunk, n_arms), valid (M, chunk)."""
+    changed = (fingers[:, 1:] != fingers[:, :1]).any(-1) & valid[:, 1:]
+    return changed.any(-1)
+
+
+def row_probabilities(flags: np.ndarray, weight: float) -> np.ndarray | None:
+    """Sampling probabilities over rows: each flagged row `weight` times as likely as the others; None (uniform)
+    when the weight is 1 or no row is flagged."""
+    if weight == 1.0 or not flags.any():
+        return None
+    if weight <= 0:
+        raise ValueError(f"a row weight must be > 0, not {weight}")
+    w = np.where(flags, weight, 1.0)
+    return w / w.sum()
+
+
 def save_training_state(path: Path, state: dict) -> None:
     """Atomically: a run killed while writing keeps its previous checkpoint."""
     tmp = path.with_suffix(".tmp")
