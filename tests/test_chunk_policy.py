@@ -345,6 +345,33 @@ def test_handle_squash_and_layout_jitter_keep_are_training_settings(tmp_path):
                            ["handle_squash=0.5", "handle_squash_lengths=0.1,0.0"])
 
 
+def test_rows_leading_to_a_finger_switch_are_flagged_and_drawn_more_often():
+    from submission.learned.training import leads_to_switch, row_probabilities
+
+    # one arm, chunk 4: open, open, close at step 2 of row 0's chunk; row 2's chunk runs past the episode's end
+    fingers = np.array([[1, 1, 0, 0], [0, 0, 0, 0], [1, 1, 0, 0], [1, 1, 1, 1]], dtype=np.float32)[..., None]
+    valid = np.array([[1, 1, 1, 1], [1, 1, 1, 1], [1, 1, 0, 0], [1, 1, 1, 1]], dtype=bool)
+    flags = leads_to_switch(fingers, valid)
+    assert flags.tolist() == [True, False, False, False]  # row 2's change lies past its episode's end
+    p = row_probabilities(flags, 3.0)
+    np.testing.assert_allclose(p, [0.5, 1 / 6, 1 / 6, 1 / 6])
+    assert row_probabilities(flags, 1.0) is None and row_probabilities(np.zeros(4, bool), 3.0) is None
+    with pytest.raises(ValueError, match="> 0"):
+        row_probabilities(flags, -1.0)
+
+
+def test_grasp_oversample_is_a_training_setting(tmp_path):
+    from tools import train_policy
+
+    data = synthetic_samples(tmp_path / "samples.h5")
+    recipe = tiny_recipe(tmp_path)
+    plain = train_policy.train(recipe, "il.pt", [data], tmp_path / "a", tmp_path / "run_a", False, [])
+    oversampled = train_policy.train(recipe, "il.pt", [data], tmp_path / "b", tmp_path / "run_b", False,
+                                     ["grasp_oversample=4.0"])
+    assert oversampled["settings"]["grasp_oversample"] == 4.0 and plain["settings"]["grasp_oversample"] == 1.0
+    assert oversampled["sha256"] != plain["sha256"]
+
+
 def test_dt_member_starts_from_its_il_and_the_ensemble_runs_both(tmp_path):
     from submission.learned.checkpoints import WeightsError, load_member, members_for
     from submission.learned.ensemble import EnsemblePolicy
