@@ -345,6 +345,43 @@ def test_handle_squash_and_layout_jitter_keep_are_training_settings(tmp_path):
                            ["handle_squash=0.5", "handle_squash_lengths=0.1,0.0"])
 
 
+def test_object_slide_moves_the_object_in_its_leaf_plane_under_a_fixed_handle_and_robot():
+    from submission.learned.training import slide_channels, slide_object
+
+    names = mask_names(DOOR)
+    fixed, plane = slide_channels(DOOR)
+    assert [names[c] for c in fixed] == ["robot", "handle"] and names[plane] == "target_link"
+    rng = np.random.RandomState(0)
+    n = 300  # a leaf in the world y-z plane (0.4 wide, 0.8 high), a handle on it, the robot, the cabinet body
+    xyz = np.zeros((n, 3))
+    seg = np.zeros((n, len(names)), bool)
+    grid_y, grid_z = np.meshgrid(np.linspace(-0.2, 0.2, 10), np.linspace(0.1, 0.9, 15))  # principal axes exactly y, z
+    xyz[:150] = np.c_[np.full(150, -0.3), grid_y.ravel(), grid_z.ravel()]
+    seg[:150, names.index("target_link")] = True
+    xyz[150:180] = np.c_[np.full(30, -0.35), rng.uniform(0.1, 0.15, 30), rng.uniform(0.5, 0.6, 30)]
+    seg[150:180, names.index("target_link")] = seg[150:180, names.index("handle")] = True
+    xyz[180:230] = rng.uniform(-1.2, -0.8, (50, 3))
+    seg[180:230, names.index("robot")] = True
+    xyz[230:] = rng.uniform(-0.3, 0.3, (70, 3))
+    valid = np.ones(n, bool)
+    valid[-5:] = False
+    t = lambda a: torch.from_numpy(np.asarray(a))[None]  # noqa: E731
+    out = slide_object(t(xyz).float(), t(seg), t(valid), fixed, plane, torch.tensor([[0.05, -0.03]]))[0].numpy()
+    moved = out - xyz
+    np.testing.assert_allclose(moved[150:230], 0, atol=1e-6)  # handle and robot stay
+    np.testing.assert_allclose(moved[-5:], 0, atol=1e-6)  # invalid points too
+    shift = moved[:150]
+    np.testing.assert_allclose(shift, shift[:1].repeat(150, 0), atol=1e-5)  # leaf and body move together
+    np.testing.assert_allclose(moved[230:-5], shift[:1].repeat(65, 0), atol=1e-5)
+    assert abs(shift[0, 0]) < 1e-5  # nothing along the leaf's normal
+    assert np.abs(shift[0, 1:]).tolist() == pytest.approx([0.03, 0.05], abs=1e-5)  # long axis (z) first
+    # no leaf in view: nothing moves
+    seg_no_leaf = seg.copy()
+    seg_no_leaf[:150, names.index("target_link")] = False
+    out = slide_object(t(xyz).float(), t(seg_no_leaf), t(valid), fixed, plane, torch.tensor([[0.05, -0.03]]))[0]
+    np.testing.assert_allclose(out.numpy(), xyz.astype(np.float32))
+
+
 def test_rows_leading_to_a_finger_switch_are_flagged_and_drawn_more_often():
     from submission.learned.training import leads_to_switch, row_probabilities
 
@@ -360,7 +397,7 @@ def test_rows_leading_to_a_finger_switch_are_flagged_and_drawn_more_often():
         row_probabilities(flags, -1.0)
 
 
-def test_grasp_oversample_is_a_training_setting(tmp_path):
+def test_grasp_oversample_and_object_slide_are_training_settings(tmp_path):
     from tools import train_policy
 
     data = synthetic_samples(tmp_path / "samples.h5")
@@ -370,6 +407,8 @@ def test_grasp_oversample_is_a_training_setting(tmp_path):
                                      ["grasp_oversample=4.0"])
     assert oversampled["settings"]["grasp_oversample"] == 4.0 and plain["settings"]["grasp_oversample"] == 1.0
     assert oversampled["sha256"] != plain["sha256"]
+    slid = train_policy.train(recipe, "il.pt", [data], tmp_path / "c", tmp_path / "run_c", False, ["object_slide=0.05"])
+    assert slid["settings"]["object_slide"] == 0.05 and slid["sha256"] != plain["sha256"]
 
 
 def test_dt_member_starts_from_its_il_and_the_ensemble_runs_both(tmp_path):

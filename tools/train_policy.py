@@ -32,6 +32,8 @@ from submission.learned.training import (
     prepare_chunk_data,
     row_probabilities,
     save_curve,
+    slide_channels,
+    slide_object,
     split_episodes,
     squash_handle,
     subsample_points,
@@ -71,6 +73,9 @@ class MemberSettings:
     """> 0 (cabinets): the share of training samples whose handle is shortened along its long axis to a length
     drawn log-uniformly from `handle_squash_lengths` (training only; see training.squash_handle)"""
     handle_squash_lengths: list = field(default_factory=lambda: [0.03, 0.15])
+    object_slide: float = 0.0
+    """> 0 (cabinets): at steps before the grasp (fingers open), the object under its handle slides in the leaf's
+    plane by up to this many metres per axis (training only; see training.slide_object)"""
     finger_switch_weight: float = 5.0
     grasp_oversample: float = 1.0
     """> 1: training rows whose chunk holds a finger switch (the final approach and the grasp) are drawn this many
@@ -225,6 +230,7 @@ def train(recipe_path: Path, name: str, data_paths: list[Path], out_dir: Path, r
     head = net if kind == "il" else net.il
     channels = layout_channels(env_id, tuple(settings.layout_jitter_keep)) if settings.layout_jitter > 0 else None
     handle = handle_channel(env_id) if settings.handle_squash > 0 else None
+    slide = slide_channels(env_id) if settings.object_slide > 0 else None
     if handle is not None and not 0 < settings.handle_squash_lengths[0] <= settings.handle_squash_lengths[-1]:
         raise SystemExit(f"handle_squash_lengths must be [shortest, longest] > 0 metres, not {settings.handle_squash_lengths}")
 
@@ -242,6 +248,10 @@ def train(recipe_path: Path, name: str, data_paths: list[Path], out_dir: Path, r
                 lengths = np.where(rng.uniform(size=len(rows)) < settings.handle_squash,
                                    np.exp(rng.uniform(low, high, len(rows))), np.inf)
                 xs[0] = squash_handle(xs[0], xs[2], xs[3], handle, per_batch_row(lengths, rows))
+            if slide is not None:  # one slide per DT window, and only for windows wholly before the grasp
+                before_grasp = (data.fingers[rows, 0] > 0.5).reshape(len(rows), -1).all(-1)
+                offsets = rng.uniform(-settings.object_slide, settings.object_slide, (len(rows), 2)) * before_grasp[:, None]
+                xs[0] = slide_object(xs[0], xs[2], xs[3], *slide, per_batch_row(offsets, rows))
         xs = [x.reshape(*rows.shape, *x.shape[1:]).to(device) for x in xs]
         targets, fingers, finger_weights, valid = [y.reshape(*rows.shape, *y.shape[1:]).to(device) for y in ys]
         return chunk_loss(head, net(*xs), targets, fingers, valid, finger_weights, settings.finger_loss_weight)

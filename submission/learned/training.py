@@ -125,6 +125,37 @@ def jitter_layout(xyz: torch.Tensor, seg: torch.Tensor, valid: torch.Tensor, fix
     return torch.where(move.unsqueeze(-1), moved, xyz)
 
 
+def slide_channels(env_id: str) -> tuple[tuple[int, ...], int]:
+    """(channels that stay put: the robot and the handle, the channel whose plane the object slides in: the target
+    link, i.e. the door's leaf or the drawer's front) for `slide_object`."""
+    from spec2021 import ROBOT_MASK
+
+    names, target = masked_target(env_id, "object_slide")
+    return (names.index(ROBOT_MASK), names.index(target)), names.index("target_link")
+
+
+def slide_object(xyz: torch.Tensor, seg: torch.Tensor, valid: torch.Tensor, fixed: tuple[int, ...], plane: int,
+                 offsets: torch.Tensor) -> torch.Tensor:
+    """Slide each sample's object (every point outside the `fixed` channels) by `offsets` (B, 2) metres along the
+    two in-plane axes of its `plane` part (the leaf's points without the handle: the principal axes of largest
+    variance; the third is the leaf's normal), while the robot and the handle stay.
+
+    The handle then sits elsewhere on its leaf and the leaf elsewhere in front of the robot, while the hand, the
+    handle and the expert's approach do not change: a policy that aims for the handle rather than for a place on
+    the leaf (an edge, the middle) keeps its labels. Only for steps before the grasp (the caller's choice): once
+    the hand holds the handle, the leaf's hinge sets the arc the labels follow. xyz (B, N, 3), seg (B, N, K)."""
+    keep = seg[..., list(fixed)].any(-1)
+    part = seg[..., plane] & valid & ~keep
+    weight = part.to(xyz.dtype).unsqueeze(-1)
+    count = weight.sum(-2).clamp(min=1)
+    centre = (xyz * weight).sum(-2) / count
+    offset = (xyz - centre[:, None]) * weight
+    axes = torch.linalg.eigh(offset.transpose(-1, -2) @ offset / count[..., None])[1]  # (B, 3, 3), ascending
+    shift = offsets[:, :1] * axes[..., 2] + offsets[:, 1:2] * axes[..., 1]
+    move = valid & ~keep & (part.sum(-1, keepdim=True) >= 3)  # no leaf seen: no plane to slide in
+    return torch.where(move.unsqueeze(-1), xyz + shift[:, None], xyz)
+
+
 def lookahead_fingers(action: np.ndarray, episode: np.ndarray, t: np.ndarray, finger_dims: list[int], k: int) -> np.ndarray:
     """Finger labels taken k steps ahead within each episode (the last step's beyond the end).
 
