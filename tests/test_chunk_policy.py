@@ -395,6 +395,8 @@ def test_rows_leading_to_a_finger_switch_are_flagged_and_drawn_more_often():
     assert row_probabilities(flags, 1.0) is None and row_probabilities(np.zeros(4, bool), 3.0) is None
     with pytest.raises(ValueError, match="> 0"):
         row_probabilities(flags, -1.0)
+    with pytest.raises(ValueError, match="> 0"):  # refused even where no row is flagged
+        row_probabilities(np.zeros(4, bool), 0.0)
 
 
 def test_grasp_oversample_and_object_slide_are_training_settings(tmp_path):

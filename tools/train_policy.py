@@ -263,7 +263,6 @@ def train(recipe_path: Path, name: str, data_paths: list[Path], out_dir: Path, r
         total = sum(float(loss_of(val_idx[s:s + step], False)) * len(val_idx[s:s + step]) for s in range(0, len(val_idx), step))
         return total / len(val_idx)
 
-    draw = row_probabilities(leads_to_switch(data.fingers[train_idx], data.valid[train_idx]), settings.grasp_oversample)
     run_dir.mkdir(parents=True, exist_ok=True)
     start = time.time()
     if export:  # the best state so far of a run in progress, e.g. to evaluate it while it trains on
@@ -271,6 +270,7 @@ def train(recipe_path: Path, name: str, data_paths: list[Path], out_dir: Path, r
         history, best, best_state = state["history"], state["best"], state["best_state"]
         settings.iters = state["iter"]
     else:
+        draw = row_probabilities(leads_to_switch(data.fingers[train_idx], data.valid[train_idx]), settings.grasp_oversample)
         history, best, best_state, finished = fit_resumable(
             net, opt, sched, lambda: loss_of(rng.choice(train_idx, settings.batch, p=draw), True), val_loss, settings.iters,
             settings.eval_every, run_dir / "training_state.pt", resume, rng, f"train {kind} {name}", stop_after=stop_after)

@@ -85,6 +85,16 @@ def handle_channel(env_id: str) -> int:
     return names.index(target)
 
 
+def principal_axes(xyz: torch.Tensor, part: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Each sample's `part` (B, N) points about their centroid: (offsets (B, N, 3), zero off the part; principal
+    axes (B, 3, 3), column k the k-th by ascending variance)."""
+    weight = part.to(xyz.dtype).unsqueeze(-1)
+    count = weight.sum(-2).clamp(min=1)
+    centre = (xyz * weight).sum(-2) / count
+    offset = (xyz - centre[:, None]) * weight
+    return offset, torch.linalg.eigh(offset.transpose(-1, -2) @ offset / count[..., None])[1]
+
+
 def squash_handle(xyz: torch.Tensor, seg: torch.Tensor, valid: torch.Tensor, channel: int,
                   lengths: torch.Tensor) -> torch.Tensor:
     """Shorten each sample's handle along its long axis to `lengths` (B,) metres, about its centroid; nothing else
@@ -95,12 +105,8 @@ def squash_handle(xyz: torch.Tensor, seg: torch.Tensor, valid: torch.Tensor, cha
     than any seen in training). The long axis is the handle points' principal axis (well defined for a bar, and
     it turns with an opening door's leaf). xyz (B, N, 3), seg (B, N, K), valid (B, N)."""
     part = seg[..., channel] & valid
-    weight = part.to(xyz.dtype).unsqueeze(-1)
-    count = weight.sum(-2).clamp(min=1)
-    centre = (xyz * weight).sum(-2) / count
-    offset = (xyz - centre[:, None]) * weight
-    cov = offset.transpose(-1, -2) @ offset / count[..., None]
-    axis = torch.linalg.eigh(cov)[1][..., -1]  # (B, 3): eigenvalues ascend
+    offset, axes = principal_axes(xyz, part)
+    axis = axes[..., -1]
     along = (offset * axis[:, None]).sum(-1)  # (B, N); zero off the handle, where nothing moves
     big = torch.finfo(xyz.dtype).max
     extent = torch.where(part, along, -big).amax(-1) - torch.where(part, along, big).amin(-1)
@@ -146,11 +152,7 @@ def slide_object(xyz: torch.Tensor, seg: torch.Tensor, valid: torch.Tensor, fixe
     the hand holds the handle, the leaf's hinge sets the arc the labels follow. xyz (B, N, 3), seg (B, N, K)."""
     keep = seg[..., list(fixed)].any(-1)
     part = seg[..., plane] & valid & ~keep
-    weight = part.to(xyz.dtype).unsqueeze(-1)
-    count = weight.sum(-2).clamp(min=1)
-    centre = (xyz * weight).sum(-2) / count
-    offset = (xyz - centre[:, None]) * weight
-    axes = torch.linalg.eigh(offset.transpose(-1, -2) @ offset / count[..., None])[1]  # (B, 3, 3), ascending
+    axes = principal_axes(xyz, part)[1]
     shift = offsets[:, :1] * axes[..., 2] + offsets[:, 1:2] * axes[..., 1]
     move = valid & ~keep & (part.sum(-1, keepdim=True) >= 3)  # no leaf seen: no plane to slide in
     return torch.where(move.unsqueeze(-1), xyz + shift[:, None], xyz)
@@ -363,10 +365,10 @@ def leads_to_switch(fingers: np.ndarray, valid: np.ndarray) -> np.ndarray:
 def row_probabilities(flags: np.ndarray, weight: float) -> np.ndarray | None:
     """Sampling probabilities over rows: each flagged row `weight` times as likely as the others; None (uniform)
     when the weight is 1 or no row is flagged."""
-    if weight == 1.0 or not flags.any():
-        return None
     if weight <= 0:
         raise ValueError(f"a row weight must be > 0, not {weight}")
+    if weight == 1.0 or not flags.any():
+        return None
     w = np.where(flags, weight, 1.0)
     return w / w.sum()
 
