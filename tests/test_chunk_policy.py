@@ -78,15 +78,58 @@ def test_target_frame_sits_on_the_handle_with_the_base_axes():
     np.testing.assert_allclose(origin, sample["xyz"][:400].mean(0), atol=1e-6)
 
 
-def test_frame_mixing_net_is_invariant_to_moving_the_whole_scene():
+def bar_points(direction, length=0.12, width=0.015, n=80, seed=0) -> np.ndarray:
+    """Points of a bar `length` long along `direction` (world), `width` across, centred at (1.2, 0.1, 0.8)."""
+    rng = np.random.RandomState(seed)
+    direction = np.asarray(direction, np.float64) / np.linalg.norm(direction)
+    along = rng.uniform(-length / 2, length / 2, n)[:, None] * direction
+    return np.array([1.2, 0.1, 0.8]) + along + rng.normal(0, width / 2, (n, 3))
+
+
+def test_handle_axis_frame_turns_z_along_a_horizontal_bar_and_keeps_the_base_axes_otherwise():
+    base = fr.base_rotation(0.3)
+    left, forward, up = base[:, 1], base[:, 0], base[:, 2]
+    bar = bar_points(left)  # a bar across the robot's view
+    turned = fr.handle_axis_rotation(bar, base)
+    np.testing.assert_allclose(turned, np.stack([forward, -up, left], 1), atol=0.1)  # sampled points: a few degrees
+    np.testing.assert_allclose(turned.T @ turned, np.eye(3), atol=1e-9)
+    assert np.linalg.det(turned) > 0.999
+    flipped = 2 * bar.mean(0) - bar  # the same bar point-reflected: its axis comes out of eigh either way round
+    np.testing.assert_allclose(fr.handle_axis_rotation(flipped, base), turned, atol=1e-9)
+    # a vertical bar, a knob (no long axis) and a bar of too few points keep the base's axes
+    assert fr.handle_axis_rotation(bar_points(up), base) is base
+    assert fr.handle_axis_rotation(bar_points(left, length=0.03, width=0.03), base) is base
+    assert fr.handle_axis_rotation(bar_points(left, n=fr.MIN_AXIS_POINTS - 1), base) is base
+    # a bar on a leaf opened 60 degrees still lies horizontally: z follows it in the floor plane
+    opened = fr.base_rotation(0.3 + np.pi / 3)[:, 1]
+    np.testing.assert_allclose(fr.handle_axis_rotation(bar_points(opened), base)[:, 2], opened, atol=0.1)
+
+
+def test_mix_handle_axis_frame_set_turns_only_the_target_frame_and_only_on_the_handle():
+    sample = door_sample(door_agent(yaw=0.3))  # its handle is a horizontal bar (door_sample)
+    names = mask_names(DOOR)
+    plain = fr.observation_frames(sample, names, DOOR, "mix")
+    turned = fr.observation_frames(sample, names, DOOR, "mix_handle_axis")
+    np.testing.assert_allclose(turned[0], plain[0])  # the hand frame
+    np.testing.assert_allclose(turned[1, :3, 3], plain[1, :3, 3])  # the same origin, on the handle
+    np.testing.assert_allclose(turned[1, :3, 2], [0, 1, 0], atol=0.05)  # z along the bar (world y)
+    sample["seg"][:, 0] = False  # the hand hides the handle: the leaf stands in, with the base's axes
+    np.testing.assert_allclose(fr.observation_frames(sample, names, DOOR, "mix_handle_axis")[1],
+                               fr.observation_frames(sample, names, DOOR, "mix")[1])
+    with pytest.raises(ValueError, match="unknown frame set"):
+        fr.observation_frames(sample, names, DOOR, "handle")
+
+
+@pytest.mark.parametrize("frame_set", ["mix", "mix_handle_axis"])
+def test_frame_mixing_net_is_invariant_to_moving_the_whole_scene(frame_set):
     torch.manual_seed(0)
-    cfg = ChunkConfig(DOOR, agent_layout(DOOR).dim, 3, 1, n_frames=2, chunk=4)
+    cfg = ChunkConfig(DOOR, agent_layout(DOOR).dim, 3, 1, n_frames=2, chunk=4, frame_set=frame_set)
     net = ChunkILNet(cfg)
     for p in net.parameters():  # the output layers start at zero: give them weights so the test can fail
         torch.nn.init.normal_(p, std=0.2)
     outputs = []
     for sample in (door_sample(door_agent()), moved(door_sample(door_agent()), 1.1, [2.0, -3.0, 0.0])):
-        frames = fr.observation_frames(sample, mask_names(DOOR), DOOR)
+        frames = fr.observation_frames(sample, mask_names(DOOR), DOOR, frame_set)
         batch = [torch.from_numpy(np.asarray(sample[k]))[None] for k in ("xyz", "rgb", "seg", "valid", "agent")]
         with torch.no_grad():
             outputs.append(net(*batch, torch.from_numpy(frames)[None]))
@@ -438,6 +481,12 @@ def test_dt_member_starts_from_its_il_and_the_ensemble_runs_both(tmp_path):
         a = policy.act(obs)
         assert a.shape == (13,) and np.isfinite(a).all() and set(a[11:]) <= {-1.0, 1.0}
     assert len(policy.ensemble.predictions) == 3
+    # a member that sees other frames of the same observation joins the same ensemble, fed its own frames
+    train_policy.train(recipe, "il.pt", [data], weights, tmp_path / "run_axis", False, ["frame_set=mix_handle_axis"],
+                       save_as="il_axis.pt")
+    policy = EnsemblePolicy(DOOR, weights_dir=weights)
+    assert policy.frame_sets == ["mix", "mix", "mix_handle_axis"]
+    assert np.isfinite(policy.act(obs)).all()
     with pytest.raises(SystemExit, match="not a member setting"):
         train_policy.settings_of({"settings": {}}, ["chunk_size=3"])
     # a manifest that mixes chunk members with the single-step networks cannot be averaged

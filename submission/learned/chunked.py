@@ -20,6 +20,7 @@ from torch import nn
 from spec2021 import AgentLayout
 
 from .action_codec import PlanSpace
+from .frames import HAND_FRAME_SETS
 
 
 @dataclass
@@ -155,7 +156,7 @@ class ChunkILNet(nn.Module):
         return torch.stack(feats, 1)
 
     def is_hand_frame(self, f: int) -> bool:
-        return self.cfg.frame_set == "mix" and f < self.cfg.n_arms  # frames.frame_names: the hands come first
+        return self.cfg.frame_set in HAND_FRAME_SETS and f < self.cfg.n_arms  # frames.frame_names: hands first
 
     def frame_view(self, f: int, local: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
         """(B, N) the points frame f's encoder sees: all valid ones, or those near the hand (an empty view pools

@@ -45,7 +45,8 @@ class EnsemblePolicy:
         self.chunked = check_compatible(self.members, weights_dir)
         if self.chunked:
             cfg = chunk_config(self.members[0][1])
-            self.plan, self.frame_set, self.ensemble = cfg.plan, cfg.frame_set, TemporalEnsemble(cfg.chunk)
+            self.plan, self.ensemble = cfg.plan, TemporalEnsemble(cfg.chunk)
+            self.frame_sets = [chunk_config(net).frame_set for _, net in self.members]
             self.mask_names = mask_names(env_name)
         self.seed = seed
         self.reset()
@@ -75,10 +76,12 @@ class EnsemblePolicy:
         return torch.stack(actions).mean(0).numpy().astype(np.float32)
 
     def act_chunked(self, sample: dict) -> np.ndarray:
-        frames = observation_frames(sample, self.mask_names, self.env_name, self.frame_set)
-        batch = to_batch(sample) + [torch.from_numpy(frames)[None]]
+        points = to_batch(sample)
+        inputs = {fs: points + [torch.from_numpy(observation_frames(sample, self.mask_names, self.env_name, fs))[None]]
+                  for fs in dict.fromkeys(self.frame_sets)}  # members may see different frames of one observation
         conts, probs = [], []
-        for (entry, net), history in zip(self.members, self.feature_history):
+        for (entry, net), history, frame_set in zip(self.members, self.feature_history, self.frame_sets):
+            batch = inputs[frame_set]
             if entry["kind"] == "il":
                 raw = net(*batch)[0]
             else:
@@ -100,13 +103,14 @@ def chunk_config(net):
 
 def check_compatible(members: list, weights_dir) -> bool:
     """True when the members are chunk members predicting in one plan space; an error naming the files when
-    the manifest mixes forms or plan spaces (their actions cannot be averaged)."""
+    the manifest mixes forms or plan spaces (their actions cannot be averaged). Their inputs may differ: each
+    member sees the observation in its own frame set."""
     chunked = [e.get("config", {}).get("arch") == "chunk" for e, _ in members]
     files = [e["file"] for e, _ in members]
     if any(chunked) and not all(chunked):
         raise WeightsError(f"{weights_dir}: members {files} mix chunk and single-step networks; disable one form")
     if all(chunked):
-        spaces = {(chunk_config(n).plan, chunk_config(n).chunk, chunk_config(n).frame_set) for _, n in members}
+        spaces = {(chunk_config(n).plan, chunk_config(n).chunk) for _, n in members}
         if len(spaces) > 1:
             raise WeightsError(f"{weights_dir}: members {files} predict in different plan spaces {sorted(map(str, spaces))}")
     return all(chunked)
