@@ -57,10 +57,6 @@ def target_group(xyz: np.ndarray, seg: np.ndarray, valid: np.ndarray, names: tup
     return None, xyz[valid]
 
 
-def target_points(xyz: np.ndarray, seg: np.ndarray, valid: np.ndarray, names: tuple[str, ...], env_name: str) -> np.ndarray:
-    return target_group(xyz, seg, valid, names, env_name)[1]
-
-
 ELONGATION = 2.0  # a handle this many times longer than wide (principal standard deviations) has a long axis
 MIN_AXIS_POINTS = 10  # fewer handle points than this: too few for a stable axis
 HORIZONTAL = np.cos(np.pi / 4)  # |axis . up| below this: the bar lies horizontally
