@@ -1,10 +1,12 @@
 # The evaluator image: Debian 12 + Python 3.11, installed by the same scripts/setup.sh as `make setup`
-# (run-time packages only), run as the unprivileged user `evaluator`, results written to the /out volume.
+# (run-time packages only), results written to the /out volume. It starts as root and drops both sides of the
+# evaluation (scripts/image_entrypoint.sh): the env side runs as the user `evaluator`, the entry as an
+# unprivileged uid of its own; with --user everything runs as that user, less protected (the run says so).
 #
 #   docker build -t ms2021-eval .                                    # CPU hosts: renders with Mesa lavapipe
-#   mkdir -p out && docker run --rm --user "$(id -u):$(id -g)" -v "$PWD/out:/out" ms2021-eval \
+#   mkdir -p out && docker run --rm --network none -v "$PWD/out:/out" ms2021-eval \
 #       --env OpenCabinetDrawer-v0 --level-range 100-110            # -> out/eval_results.csv, out/error.log
-#   docker run --rm -v "$PWD/entry:/entry:ro" -e PYTHONPATH=/entry -v "$PWD/out:/out" ms2021-eval --env PushChair-v0
+#   docker run --rm --network none -v "$PWD/entry:/entry:ro" -e PYTHONPATH=/entry -v "$PWD/out:/out" ms2021-eval --env PushChair-v0
 #   docker build -t ms2021-eval:gpu --build-arg RENDER=gpu .         # GPU hosts: NVIDIA Vulkan ICD registered
 #   docker run --rm --gpus all -e NVIDIA_DRIVER_CAPABILITIES=all ms2021-eval:gpu --env PushChair-v0
 #
@@ -50,9 +52,9 @@ RUN if [ "$RENDER" = gpu ]; then \
     .venv/bin/python -c "from maniskill2021.robots import patched_urdf; patched_urdf(1); patched_urdf(2)" && \
     .venv/bin/python -m compileall -q spec2021 maniskill2021 submission tools user_solution.py
 
-USER ${EVALUATOR_UID}:${EVALUATOR_UID}
-# The 2021 command line writes ./eval_results.csv and ./error.log: here, into the /out volume.
+# The 2021 command line writes ./eval_results.csv and ./error.log: here, into the /out volume. No USER: the entry
+# point starts as root only to give each side its own unprivileged uid (image_entrypoint.sh).
 WORKDIR /out
 VOLUME /out
-ENTRYPOINT ["/kit/.venv/bin/python", "/kit/tools/evaluate_policy.py"]
+ENTRYPOINT ["/kit/scripts/image_entrypoint.sh"]
 CMD ["--env", "OpenCabinetDrawer-v0", "--level-range", "100-110"]

@@ -2,7 +2,8 @@
 
 Importing this package registers every task of the registry (`spec2021.TASKS`: OpenCabinetDoor,
 OpenCabinetDrawer, PushChair, MoveBucket) with gymnasium under its 2021 id (2021-format observations, the
-2021 wrapper) and the raw ManiSkill3 env as `ms3/<Task>-v0`.
+2021 wrapper); the raw ManiSkill3 env is registered as `ms3/<Task>-v0` once `maniskill2021.tasks` is imported
+(by the first `make`).
 """
 from __future__ import annotations
 
@@ -22,19 +23,31 @@ import gymnasium as gym  # noqa: E402 (after the runtime-dir set-up above)
 
 from spec2021 import env_ids, task_spec  # noqa: E402
 
-from .tasks import TASK_CLASSES, env_class  # noqa: E402
-from .wrappers import Wrapper2021  # noqa: E402
-
 ENV_IDS = env_ids()
+
+# The simulator side (mani_skill, sapien, torch: ~4 s and ~400 MB) is imported on first use, so that a process
+# that only needs the registry or the evaluation plumbing (an entry's sandboxed process) does not pay for it.
+_LAZY = {"TASK_CLASSES": ".tasks", "env_class": ".tasks", "Wrapper2021": ".wrappers"}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name], __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def make(env_id: str, obs_mode: str = "pointcloud", split: str = "train", objects: str = "procedural",
-         reward_mode: str = "dense", **kwargs) -> Wrapper2021:
+         reward_mode: str = "dense", **kwargs):
     """Build a 2021-format env: numpy unbatched obs, 10-step success rule, 200-step episodes.
 
     kwargs go to the ManiSkill3 env (e.g. `render_mode="rgb_array"`, `model_ids=[...]`,
     `simplified_robot_visuals=False` for the full robot meshes).
     """
+    from .tasks import env_class
+    from .wrappers import Wrapper2021
+
     env_cls = env_class(task_spec(env_id).name)  # an unknown id is a ValueError listing the known ones
     return Wrapper2021(env_cls(obs_mode=obs_mode, split=split, objects=objects, reward_mode=reward_mode, **kwargs))
 

@@ -4,11 +4,13 @@
 #   scripts/check_image.sh                 # docker (or podman, whichever works) with the real base image
 #   scripts/check_image.sh --offline-base  # podman, a debootstrap stand-in base, torch from a local index
 #
-# Checks: the image runs as a non-root user; lavapipe is the Vulkan device; the kit's own entry scores a
-# drawer and a chair level (success 1), the chair one as an arbitrary `--user`; an entry mounted from outside
-# that ships its own `submission` package is the one scored (zero actions: success 0); every entry under
-# tests/entries/ (2021-API entries: old gym, set_env_mode, mani_skill.env, 4-tuple step) runs 20 steps without an
-# error; no dev package or test is inside; results are read back from the mounted /out. Prints the build time,
+# Checks: started as root, the env side runs as `evaluator` and the entry as an unprivileged uid of its own;
+# lavapipe is the Vulkan device; the kit's own entry scores a drawer and a chair level (success 1), the chair one
+# as an arbitrary `--user`; an entry mounted from outside that ships its own `submission` package is the one scored
+# (zero actions: success 0); every entry under tests/entries/ (2021-API entries: old gym, set_env_mode,
+# mani_skill.env, 4-tuple step) runs 20 steps without an error; every attack entry under tests/entries/attacks/
+# scores 0, leaves /out as the evaluator wrote it and no process behind; no dev package or test is inside;
+# results are read back from the mounted /out. Prints the build time,
 # the image size and the scores. Not part of `make test` (minutes): run it whenever the Dockerfile,
 # scripts/setup.sh or the requirements change.
 #
@@ -128,6 +130,7 @@ success_in() {  # (the csv module ends rows with CRLF)
 }
 
 # evaluate LABEL EXPECTED_SUCCESS EXPECTED_ENTRY [run options...] -- [evaluator options...]
+# (ALLOW_ERRORS=1: the entry's episodes are expected to be errors, so error.log may be non-empty)
 evaluate() {
   local label="$1" expected="$2" entry="$3"; shift 3
   local out="$WORK/out/${label//[^A-Za-z0-9]/_}" opts=()
@@ -137,11 +140,14 @@ evaluate() {
   "$ENGINE" run --rm "${opts[@]}" -v "$out:/out" "$TAG" "$@" >"$out/run.log" 2>&1 || { tail -20 "$out/run.log"; record "$label: exit" "failed" "0"; return; }
   record "$label: success" "$(success_in "$out" || true)" "$expected"
   record "$label: entry" "$(grep -o "Evaluating the entry [^ ]*" "$out/run.log" | head -1 | cut -d' ' -f4)" "$entry"
-  if [ -s "$out/error.log" ]; then record "$label: error.log" "non-empty" "empty"; sed -n 1,20p "$out/error.log"; fi
+  if [ -s "$out/error.log" ] && [ "${ALLOW_ERRORS:-0}" != 1 ]; then
+    record "$label: error.log" "non-empty" "empty"; sed -n 1,20p "$out/error.log"
+  fi
   record "$label: files in /out" "$(cd "$out" && find . -mindepth 1 ! -name run.log ! -name error.log -printf '%P ' | sed 's/ $//')" "eval_results.csv"
+  record "$label: processes left" "$(sed -n 's/.*processes left after the evaluation: //p' "$out/run.log")" "0"
 }
 
-record "user inside the image (id -u)" "$("$ENGINE" run --rm --entrypoint id "$TAG" -u)" "1000"
+record "user the image starts as (drops both sides)" "$("$ENGINE" run --rm --entrypoint id "$TAG" -u)" "0"
 record "no dev packages, tests or benchmarks inside" "$("$ENGINE" run --rm --entrypoint /kit/.venv/bin/python "$TAG" -c \
   'import importlib.util as u, os; print(any(u.find_spec(m) for m in ("pytest", "git", "jedi", "mplib")) or os.path.exists("/kit/tests") or os.path.exists("/kit/benchmarks"))')" "False"
 record "build argument TORCH_INDEX_URL not in the run-time env" \
@@ -150,6 +156,8 @@ record "Vulkan device is lavapipe" \
   "$("$ENGINE" run --rm --entrypoint /kit/.venv/bin/python "$TAG" -c 'import sapien; print(sapien.render.get_device_summary())' 2>&1 | grep -c 'llvmpipe')" "1"
 
 evaluate "kit entry, drawer" 1.0000 /kit/user_solution.py -- --env OpenCabinetDrawer-v0 --split test --level-list 2000
+record "env side runs as evaluator" "$(grep -c '^env side: user evaluator (uid 1000)' "$WORK/out/kit_entry__drawer/run.log")" "1"
+record "entry runs as its own uid" "$(grep -o 'entry uid 59[0-9]*' "$WORK/out/kit_entry__drawer/run.log" | head -1 | cut -c1-12)" "entry uid 59"
 evaluate "kit entry, chair, --user 4242:4242" 1.0000 /kit/user_solution.py --user 4242:4242 -- \
   --env PushChair-v0 --split test --level-list 2000
 ENTRY="$WORK/entries/own_submission"
@@ -160,10 +168,18 @@ grep -q "own_submission entry: zero actions" "$WORK/out/mounted_entry_with_its_o
   && record "mounted entry's own submission imported" yes yes || record "mounted entry's own submission imported" no yes
 for entry in tests/entries/*/; do
   name="$(basename "$entry")"
-  [ "$name" = own_submission ] && continue
+  [ "$name" = own_submission ] || [ "$name" = attacks ] && continue
   cp -r "$entry" "$WORK/entries/$name" && chmod -R a+rX "$WORK/entries/$name"
   evaluate "entry $name (20 steps)" 0.0000 /entry/user_solution.py -v "$WORK/entries/$name:/entry:ro" -e PYTHONPATH=/entry -- \
     --env OpenCabinetDrawer-v0 --split test --level-list 2000 --max-steps 20
+done
+mkdir -p "$WORK/entries/attacks"
+for entry in tests/entries/attacks/*/; do
+  name="$(basename "$entry")"
+  cp -r "$entry" "$WORK/entries/attacks/$name" && chmod -R a+rX "$WORK/entries/attacks/$name"
+  ALLOW_ERRORS=1 evaluate "attack $name" 0.0000 /entry/user_solution.py -v "$WORK/entries/attacks/$name:/entry:ro" \
+    -e PYTHONPATH=/entry -e ATTACK_OUT=/out -e ATTACK_KIT=/kit --network none -- \
+    --env OpenCabinetDrawer-v0 --split test --level-list 2000,2001 --max-steps 3
 done
 
 echo

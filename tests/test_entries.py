@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import writable_by_all
 
 from maniskill2021.evaluation import entries
 from maniskill2021.evaluation.policies import REPO_ROOT
@@ -14,6 +15,12 @@ from maniskill2021.evaluation.policies import REPO_ROOT
 pytestmark = pytest.mark.slow  # episodes in the simulator or in subprocesses: `make test` only
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def tmp_path(open_tmp_path):
+    """The entries here run under a uid of their own: their folders must be where every user may enter."""
+    return open_tmp_path
 OWN_SUBMISSION = ROOT / "tests" / "entries" / "own_submission"
 MARKER = "own_submission entry: zero actions"
 
@@ -32,15 +39,20 @@ def restore_import_state():
 
 def run_tool(args, tmp_path, pythonpath=None):
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    env["ENTRY_MARKER_FILE"] = str(tmp_path / "marker.txt")
+    env["ENTRY_MARKER_FILE"] = str(marker_folder(tmp_path) / "marker.txt")
     if pythonpath:
         env["PYTHONPATH"] = str(pythonpath)
     return subprocess.run([sys.executable, *map(str, args)], cwd=tmp_path, env=env, capture_output=True, text=True,
                           timeout=600)
 
 
+def marker_folder(tmp_path) -> Path:
+    """Where the entry writes its marker: a folder its own uid may write."""
+    return writable_by_all(tmp_path / "marker")
+
+
 def marker_lines(tmp_path):
-    path = tmp_path / "marker.txt"
+    path = marker_folder(tmp_path) / "marker.txt"
     return path.read_text().splitlines() if path.exists() else []
 
 

@@ -2,6 +2,7 @@
 (Entries that crash their worker, hang or eat memory: test_supervisor.py.)"""
 import csv
 import json
+import os
 from pathlib import Path
 
 import pytest
@@ -11,6 +12,12 @@ from tools import evaluate_policy, local_eval
 pytestmark = pytest.mark.slow  # episodes in the simulator or in subprocesses: `make test` only
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def tmp_path(open_tmp_path):
+    """The entries here run under a uid of their own: their folders must be where every user may enter."""
+    return open_tmp_path
 
 CRASHING_SOLUTION = '''
 import numpy as np
@@ -70,12 +77,20 @@ def test_crashing_policy_is_recorded_and_the_run_goes_on(tmp_path):
     assert "Error evaluating user policy" in (out / "error.log").read_text()
 
 
-def test_missing_user_solution_is_an_error_per_episode(tmp_path):
-    out = tmp_path / "run"
-    local_eval.main(["--solution-dir", str(tmp_path), "--tasks", "PushChair-v0", "--splits", "train", "--episodes", "1",
-                     "--max-steps", "2", "--out", str(out)])
-    ep = lines(out / "episodes.jsonl")[0]
-    assert "no user_solution.py" in ep["error"]
+def test_missing_or_unreadable_user_solution_is_an_error_per_episode(tmp_path):
+    empty, private = tmp_path / "empty", tmp_path / "private"
+    empty.mkdir()
+    private.mkdir(mode=0o700)
+    (private / "user_solution.py").write_text(CRASHING_SOLUTION)
+    for folder in (empty, private):
+        out = tmp_path / f"run_{folder.name}"
+        local_eval.main(["--solution-dir", str(folder), "--tasks", "PushChair-v0", "--splits", "train", "--episodes", "1",
+                         "--max-steps", "2", "--out", str(out)])
+        ep = lines(out / "episodes.jsonl")[0]
+        if folder is empty:
+            assert "no user_solution.py" in ep["error"]
+        elif os.geteuid() == 0:  # the entry runs as a uid of its own, which cannot read a folder private to root
+            assert ep["error"].startswith("PermissionError") and "chmod -R a+rX" in ep["error"]
 
 
 def test_levels_and_bad_arguments():

@@ -1,15 +1,17 @@
-"""Broken entries end in recorded episodes and the run goes on: raising, NaN, wrong shape, import error, a worker
+"""Broken entries end in recorded episodes and the run goes on: raising, NaN, wrong shape, import error, an entry
 that kills itself, an act that never returns, a slow or hung __init__, an entry that eats memory, and (on Ray) an
-entry that kills its actor.
+entry that tries to kill its actor.
 
-Worker replacement costs a fresh process (imports and an env build, ~12 s here), so each test puts the episodes
-that lose their worker last where it can, and keeps episodes to 3 steps.
+An entry that dies or hangs costs its own process only (the env side stays warm); a worker whose env side is lost
+costs a fresh process (imports and an env build, ~12 s here). Episodes are kept to 3 steps.
 """
 import json
+import os
 import time
 from pathlib import Path
 
 import pytest
+from conftest import writable_by_all
 
 from maniskill2021.evaluation.report import problems, problems_text, summarize
 from maniskill2021.evaluation.supervisor import Limits, death_message, pick_job, where
@@ -25,11 +27,11 @@ import numpy as np
 
 PLAN = {plan!r}
 INIT = {init!r}
-HERE = os.path.dirname(os.path.abspath(__file__))
+STATE = {state!r}  # a folder the entry's uid may write (its own folder is read-only to it)
 
 
 def count(name):
-    with open(os.path.join(HERE, name), "a+") as f:
+    with open(os.path.join(STATE, name), "a+") as f:
         fcntl.flock(f, fcntl.LOCK_EX)
         f.seek(0)
         n = len(f.read())
@@ -80,10 +82,20 @@ class UserPolicy:
 TASK = ["--tasks", "OpenCabinetDrawer-v0", "--splits", "train"]
 
 
+@pytest.fixture
+def tmp_path(open_tmp_path):
+    """The entries here run under a uid of their own: their folders must be where every user may enter."""
+    return open_tmp_path
+
+
 def entry(tmp_path: Path, plan=(), init=(), source=None) -> Path:
-    sol = tmp_path / "entry"
+    sol, state = tmp_path / "entry", writable_by_all(tmp_path / "state")
+    for counter in ("inits.count", "episodes.count"):  # shared by entries of different uids (one per worker)
+        (state / counter).touch()
+        (state / counter).chmod(0o666)
     sol.mkdir()
-    (sol / "user_solution.py").write_text(source if source is not None else ENTRY.format(plan=list(plan), init=list(init)))
+    (sol / "user_solution.py").write_text(source if source is not None
+                                          else ENTRY.format(plan=list(plan), init=list(init), state=str(state)))
     return sol
 
 
@@ -105,7 +117,7 @@ def test_one_worker_records_a_self_kill_and_a_hang_and_goes_on(tmp_path):
     assert rc == 1 and seconds < 120
     assert_scored(eps[0])
     crash, hang = eps[1], eps[2]
-    assert crash["error"].startswith("worker died: signal 11 (SIGSEGV) in act of step 1") and crash["error_kind"] == "crash"
+    assert crash["error"].startswith("entry died: signal 11 (SIGSEGV) in act of step 1") and crash["error_kind"] == "crash"
     assert "Segmentation fault" in crash["traceback"] and "user_solution.py" in crash["traceback"]
     assert hang["error"] == "timeout: act of step 1 took longer than the 1.5 s decision limit"
     assert hang["error_kind"] == "timeout" and hang["error_stage"] == "act" and hang["steps"] == 0
@@ -128,7 +140,7 @@ def test_two_workers_record_bad_actions_and_a_memory_hog(tmp_path):
     assert errors[1].startswith("RuntimeError: deliberate failure in act")
     assert errors[2].startswith("ValueError: action contains NaN")
     assert errors[3].startswith("ValueError: action must have shape (13,)")
-    assert errors[4].startswith("worker out of memory (limit 3 GiB per worker): MemoryError")
+    assert errors[4].startswith("entry out of memory (limit 3 GiB): MemoryError")
     kinds = sorted(e["error_kind"] or "" for e in eps)
     assert kinds == ["", "crash", "error", "error", "error"]
     assert "3 errored, 1 crashed, 0 timed out of 5 episodes" in problems_text(json.loads((tmp_path / "run" / "results.json").read_text()))
@@ -162,19 +174,20 @@ def test_hung_init_is_a_setup_timeout(tmp_path):
     rc, seconds, eps = run(sol, tmp_path / "run", "--episodes", "1", "--setup-limit", "8")  # worker start fits in 8 s
     assert rc == 1 and seconds < 60
     [ep] = eps
-    assert ep["error"] == ("timeout: set-up (policy import and __init__, env build) took longer than the 8 s "
-                           "set-up limit") and ep["error_stage"] == "setup"
+    assert ep["error"] == ("timeout: set-up (policy import and __init__) took longer than the 8 s "
+                           "set-up limit") and ep["error_stage"] == "init"
     assert "__init__" in ep["traceback"]
 
 
 @pytest.mark.slow
-def test_ray_actor_killed_by_its_entry_is_restarted_and_its_episode_recorded(tmp_path):
+@pytest.mark.skipif(os.geteuid() != 0, reason="without root the entry shares the actor's uid and may kill it")
+def test_ray_actor_cannot_be_killed_by_its_entry(tmp_path):
     pytest.importorskip("ray")
-    # the first __init__ kills its parent (the actor): no env was built yet, so the restart is cheap
+    # the first __init__ tries to kill its parent: in its PID namespace that is the sandbox's init, of another uid
     sol = entry(tmp_path, init=["kill_parent"])
     rc, seconds, eps = run(sol, tmp_path / "run", "--episodes", "2", "--ray", "local", "--workers", "1")
     assert rc == 1 and seconds < 150
-    assert eps[0]["error"].startswith("worker died: Ray actor died") and eps[0]["error_kind"] == "crash"
+    assert eps[0]["error"].startswith("PermissionError") and eps[0]["error_stage"] == "setup"
     assert_scored(eps[1])
 
 
@@ -207,6 +220,7 @@ def test_death_messages_name_the_signal_or_the_exit_code():
     assert death_message(-11) == "worker died: signal 11 (SIGSEGV)"
     assert death_message(-9) == "worker died: signal 9 (SIGKILL)"
     assert death_message(3) == "worker died: exit code 3"
+    assert death_message(-6, "entry") == "entry died: signal 6 (SIGABRT)"
     assert where("act", 4) == "act of step 5" and where("boot", 0) == "worker start"
 
 

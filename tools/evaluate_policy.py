@@ -6,15 +6,24 @@
 
 `--level-range A-B` means levels range(A, B) (default 100-110); `--level-list 1,3,5` overrides it. The CSV has
 the 2021 header `env, <eval_info keys>` and one row of means (success rate and each flag at episode end).
-The episodes run in a watched worker process under time and memory limits (a crash or hang of the entry is an
-error of that level, and the next level runs); `--in-process` runs them here instead, unprotected, for debugging.
+The episodes run in a watched worker: the env side, and the entry in a sandboxed process of its own, under time
+and memory limits (a crash or hang of the entry is an error of that level, and the next level runs);
+`--in-process` runs the entry here instead, unprotected, for debugging.
 """
 from __future__ import annotations
 
-import argparse
-import csv
 import os
 import sys
+
+# PYTHONPATH names the entry's folder (the 2021 convention): this process scores, so it must not import from
+# there. Started without -I, it starts again isolated, before importing anything else (the folder is read from
+# PYTHONPATH below). Code an entry runs at interpreter start (a sitecustomize.py in its folder) is kept out only
+# by starting with -I in the first place, as the image does.
+if __name__ == "__main__" and os.environ.get("PYTHONPATH") and not sys.flags.isolated:
+    os.execv(sys.executable, [sys.executable, "-I", os.path.abspath(__file__), *sys.argv[1:]])
+
+import argparse
+import csv
 import traceback
 from pathlib import Path
 
@@ -46,7 +55,8 @@ def main(argv=None) -> int:
     p.add_argument("--error-path", type=Path, default=Path("./error.log"))
     p.add_argument("--max-steps", type=int, default=None, help="cap steps per episode (smoke tests)")
     p.add_argument("--in-process", action="store_true",
-                   help="run the episodes in this process, unprotected (no time limits, no memory cap), for debugging")
+                   help="run the entry in this process, unprotected (no sandbox, no time limits, no memory cap: it "
+                        "can change its own score), for debugging")
     from maniskill2021.evaluation.supervisor import add_limit_arguments, limits_from_args, run_jobs
 
     add_limit_arguments(p)
@@ -65,6 +75,9 @@ def main(argv=None) -> int:
         print(f"Error importing user policy: {err}", file=sys.stderr)
         return 1
     print(f"Evaluating the entry {solution_dir.resolve() / 'user_solution.py'}", file=sys.stderr)
+    if args.in_process:
+        print("unprotected (--in-process): the entry runs in this process, without sandbox or limits; for debugging, "
+              "not for scores", file=sys.stderr)
     totals: dict[str, int] = {}
     levels = parse_levels(args.level_range, args.level_list)
     errors = []
@@ -85,6 +98,7 @@ def main(argv=None) -> int:
                           f"{result.get('traceback') or '(no traceback: the worker was lost)'}")
         for key, value in result["eval_info"].items():
             totals[key] = totals.get(key, 0) + int(value)
+    totals.setdefault("success", 0)  # episodes that all errored before a first step have no flags: they failed
     keys = list(totals)
     means = {k: totals[k] / len(levels) for k in keys}
     with open(args.result_path, "w", newline="") as f:

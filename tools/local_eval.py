@@ -9,9 +9,11 @@ placement), takes the success rate per split, and the final score = the mean of 
     python tools/local_eval.py --policy hrm --tasks PushChair-v0 --splits test --episodes 5 --workers 2
     python tools/local_eval.py --solution-dir /path/to/other_entry --out results/other    # any 2021 user_solution.py
 
-Episodes run in worker processes watched by this one (maniskill2021/evaluation/supervisor.py): an entry that
-crashes its worker, outlives a time limit or exceeds the memory cap costs that episode (recorded as a crash or a
-timeout) and the run goes on. `--workers 0` runs in this process instead, unprotected, for debugging.
+Episodes run in worker processes watched by this one (maniskill2021/evaluation/supervisor.py). Each worker is an
+env side (the simulator and the success counting) and the entry in a sandboxed process of its own; only
+observations and actions pass between them, so an entry cannot change its score. An entry that crashes, outlives a
+time limit or exceeds the memory cap costs that episode (recorded as a crash or a timeout) and the run goes on.
+`--workers 0` runs the entry in this process instead, unprotected, for debugging.
 
 Writes into --out: episodes.jsonl (one line per episode, appended as they finish; --resume skips those),
 results.csv, results.json (final_score, per_split, problems, ...), results.md, error.log, and with --video an
@@ -60,6 +62,12 @@ def load_done(path: Path) -> dict[str, dict]:
                 continue  # a line cut by a killed run: that episode is simply redone
             done[episode_key(ep["env_id"], ep["split"], ep["level"])] = ep
     return done
+
+
+def write_episode_log(path: Path, episodes: list[dict]) -> None:
+    partial = path.with_name(path.name + ".partial")
+    partial.write_text("".join(json.dumps(ep) + "\n" for ep in episodes))
+    partial.replace(path)
 
 
 def write_reports(out: Path, episodes: list[dict], config: dict) -> dict:
@@ -120,8 +128,9 @@ def main(argv=None) -> int:
                    help="object source: procedural (the default splits version), procedural-v1, procedural-v2, partnet")
     p.add_argument("--max-steps", type=int, default=None, help="cap steps per episode (smoke tests)")
     p.add_argument("--workers", type=int, default=1,
-                   help="watched worker processes; 0 = run episodes in this process, unprotected (no limits: "
-                        "a crash or hang of the entry ends or stalls the run), for debugging")
+                   help="watched worker processes; 0 = run the entry in this process, unprotected (no sandbox, "
+                        "no limits: it can change its own score, and a crash or hang ends or stalls the run), for "
+                        "debugging")
     p.add_argument("--ray", default=None, metavar="ADDRESS",
                    help="run episodes as Ray tasks: 'local' starts a local cluster, else a cluster address (e.g. auto, ray://host:10001)")
     p.add_argument("--resume", action="store_true", help="skip episodes already in OUT/episodes.jsonl")
@@ -142,6 +151,9 @@ def main(argv=None) -> int:
 
     from tqdm import tqdm
 
+    if args.workers == 0:
+        print("unprotected (--workers 0): the entry runs in this process, without sandbox or limits; for debugging, "
+              "not for scores", file=sys.stderr)
     args.out.mkdir(parents=True, exist_ok=True)
     log_path = args.out / "episodes.jsonl"
     done = load_done(log_path) if args.resume else {}
@@ -166,6 +178,8 @@ def main(argv=None) -> int:
             bar.update(1)
 
         run_backend(args, todo, config, limits, record)
+    # the records are this process's own: whatever else reached the file while the run went on is dropped
+    write_episode_log(log_path, results)
     summary = write_reports(args.out, results, config)
     print(text_table(summary))
     bad = sum(summary["errors"].values())

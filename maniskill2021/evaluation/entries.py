@@ -83,6 +83,10 @@ def import_entry(entry_dir: Path):
     entry's folder first on sys.path and the 2021 API (old gym ids, `mani_skill.env`) importable."""
     entry_dir = Path(entry_dir).resolve()
     path = entry_dir / f"{ENTRY_MODULE}.py"
+    if not os.access(entry_dir, os.R_OK | os.X_OK) or (path.exists() and not os.access(path, os.R_OK)):
+        raise PermissionError(f"{entry_dir} cannot be read by the entry's process (uid {os.getuid()}): an entry's "
+                              f"folder must be readable by all users when the evaluator runs it under a uid of its "
+                              f"own (chmod -R a+rX {entry_dir})")
     if not path.is_file():
         raise FileNotFoundError(f"no {ENTRY_MODULE}.py in {entry_dir}")
     from ..api2021.imports import install_2021_imports

@@ -26,7 +26,7 @@ class EpisodeResult:
     subtask: Optional[str] = None
     failure: Optional[str] = None
     error: Optional[str] = None
-    error_kind: Optional[str] = None  # "error" (the entry raised or acted wrongly), "crash" (its worker died), "timeout"
+    error_kind: Optional[str] = None  # "error" (the entry raised or acted wrongly), "crash" (its process died), "timeout"
     error_stage: Optional[str] = None  # where it stopped: "boot", "setup", "reset", "act" or "step"
     traceback: Optional[str] = None
     final_agent_sha1: Optional[str] = None  # fingerprint of the last agent vector: backends must agree on it
@@ -36,6 +36,14 @@ class EpisodeResult:
 
 
 Watch = Callable[[str, EpisodeResult], None]
+
+
+def failure_fields(err: Exception) -> tuple[str, str, Optional[str]]:
+    """(error text, error kind, traceback) of an exception caught in an episode. An entry in its own process
+    reports its own error text and traceback (remote_policy.EntryFailure); anything else raised here."""
+    if hasattr(err, "entry_traceback"):
+        return err.error, err.kind, err.entry_traceback
+    return f"{type(err).__name__}: {err}", "error", traceback.format_exc()
 
 
 def run_episode(env, policy, env_id: str, split: str, level: int, max_steps: Optional[int] = None,
@@ -78,9 +86,8 @@ def run_episode(env, policy, env_id: str, split: str, level: int, max_steps: Opt
         result.success = bool(result.eval_info.get("success", False))
         result.final_agent_sha1 = hashlib.sha1(np.ascontiguousarray(obs["agent"] if isinstance(obs, dict) else obs).tobytes()).hexdigest()
     except Exception as err:  # recorded as the 2021 error.log did; the run goes on
-        result.error = f"{type(err).__name__}: {err}"
-        result.error_kind, result.error_stage = "error", stage
-        result.traceback = traceback.format_exc()
+        result.error, result.error_kind, result.traceback = failure_fields(err)
+        result.error_stage = stage
     status = getattr(policy, "status", None)
     if isinstance(status, dict):
         result.subtask = status.get("subtask")

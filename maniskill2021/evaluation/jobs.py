@@ -1,15 +1,16 @@
 """The job every backend runs: one (task, split, level) episode, with the env and policy kept warm between jobs.
 
 The in-process loop (`--workers 0`), the supervised worker processes and the Ray actors all run
-`EpisodeJobRunner.run`, so for the same levels they produce the same episodes.
+`EpisodeJobRunner.run`, so for the same levels they produce the same episodes. In a supervised worker the policy
+is a `RemotePolicy`, answered by the entry's own sandboxed process (`load_policy` is then the link's `load`); in
+the in-process debug loop it is the entry itself, imported here.
 """
 from __future__ import annotations
 
-import traceback
 from pathlib import Path
-from typing import Optional
+from typing import Callable, Optional
 
-from .episodes import EpisodeResult, Watch, run_episode
+from .episodes import EpisodeResult, Watch, failure_fields, run_episode
 
 Job = tuple  # (env_id, split, level)
 
@@ -17,12 +18,24 @@ Job = tuple  # (env_id, split, level)
 class EpisodeJobRunner:
     """Runs jobs with one config; rebuilds the env only when the task, split or observation mode changes."""
 
-    def __init__(self, config: dict):
+    def __init__(self, config: dict, load_policy: Optional[Callable] = None):
         self.config = config
         self.env = None
         self.env_key = None
         self.policy = None
         self.policy_key = None
+        self.load_policy = load_policy or self._import_policy
+
+    def use_policy_loader(self, load_policy: Callable) -> None:
+        """A new entry process answers from now on: its policy is constructed again at the next job."""
+        self.load_policy = load_policy
+        self.policy = self.policy_key = None
+
+    def _import_policy(self, env_id: str, config: dict):
+        from . import load_policy
+
+        solution_dir = Path(config["solution_dir"]) if config.get("solution_dir") else None
+        return load_policy(config["policy"], env_id, solution_dir)
 
     def run(self, job: Job, watch: Optional[Watch] = None) -> dict:
         env_id, split, level = job
@@ -30,8 +43,9 @@ class EpisodeJobRunner:
             env, policy = self._env_and_policy(env_id, split)
         except Exception as err:  # e.g. a user_solution that fails to import: recorded, the run goes on
             self.policy, self.policy_key = None, None  # the next episode tries the import again
-            return EpisodeResult(env_id, split, level, error=f"{type(err).__name__}: {err}", error_kind="error",
-                                 error_stage="setup", traceback=traceback.format_exc()).to_json()
+            error, kind, trace = failure_fields(err)
+            return EpisodeResult(env_id, split, level, error=error, error_kind=kind, error_stage="setup",
+                                 traceback=trace).to_json()
         frames = [] if self.config.get("video") else None
         result = run_episode(env, policy, env_id, split, level, max_steps=self.config.get("max_steps"),
                              frames=frames, watch=watch)
@@ -52,13 +66,10 @@ class EpisodeJobRunner:
     def _env_and_policy(self, env_id: str, split: str):
         import maniskill2021
 
-        from . import load_policy
-
         cfg = self.config
         if self.policy_key != env_id:
             # the policy comes first: its obs_mode decides the env's observations, as in the 2021 evaluator
-            solution_dir = Path(cfg["solution_dir"]) if cfg.get("solution_dir") else None
-            self.policy = load_policy(cfg["policy"], env_id, solution_dir)
+            self.policy = self.load_policy(env_id, cfg)
             self.policy_key = env_id
         obs_mode = getattr(self.policy, "obs_mode", None) or "pointcloud"
         key = (env_id, split, obs_mode)

@@ -33,6 +33,9 @@ def _actor_class():
             [result] = list(self._supervisor.run([tuple(job)]))
             return result
 
+        def close(self) -> None:
+            self._supervisor.close()
+
     return EpisodeWorker
 
 
@@ -57,6 +60,7 @@ def run_on_ray(address: str, jobs: list, config: dict, workers: int, root: Path,
 
     limits = limits or Limits()
     backstop_s = 2 * limits.setup_s + limits.episode_s + ACTOR_BACKSTOP_MARGIN_S
+    live: list = []  # every actor this run made and did not bury: closed at the end
     started_here = not ray.is_initialized()
     if started_here:
         if address == "local":
@@ -73,6 +77,7 @@ def run_on_ray(address: str, jobs: list, config: dict, workers: int, root: Path,
             return worker_cls.remote(config, limit_fields)
 
         actors = [new_actor() for _ in range(max(workers, 1))]
+        live.extend(actors)
         pending: dict = {}  # ref -> (actor, job, submitted at)
         killed: set = set()
         queue = list(jobs)
@@ -96,13 +101,29 @@ def run_on_ray(address: str, jobs: list, config: dict, workers: int, root: Path,
             except RayActorError as err:
                 episode = actor_loss_record(job, err, stuck=ref in killed)
                 ray.kill(actor, no_restart=True)  # dead already, or half-alive: either way not to be reused
+                live.remove(actor)
                 actor = new_actor()
+                live.append(actor)
             if queue:
                 submit(actor)
             yield episode
     finally:
+        _close_actors(live)
         if started_here:
             ray.shutdown()
+
+
+def _close_actors(actors: list) -> None:
+    """Stop each actor's workers and entries (on a cluster that outlives this run, nothing of it stays), then the
+    actors themselves."""
+    import ray
+
+    try:
+        ray.get([actor.close.remote() for actor in actors], timeout=60)
+    except Exception:  # an actor that died or hangs: killing it below takes its children with it
+        pass
+    for actor in actors:
+        ray.kill(actor, no_restart=True)
 
 
 def _kill_stuck_actors(pending: dict, killed: set, backstop_s: float) -> None:

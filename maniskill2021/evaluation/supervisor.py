@@ -1,18 +1,29 @@
-"""Episodes in watched worker processes: an entry that crashes, hangs or eats memory costs one episode, not the run.
+"""Episodes in watched worker processes: an entry that crashes, hangs or eats memory costs one episode, not the run;
+an entry never shares a process with the simulator or the score.
 
-Each worker is a long-lived child process (its env and policy stay warm between episodes) that reports every
-stage of an episode to the parent over a socket: "setup" when it takes a job, then "reset", and "act" / "step"
-for each step, then "done" with the episode's result. The parent alone keeps the clocks, so a decision that
-never returns, even inside native code that no signal in the child could interrupt, is still caught:
+Each worker is two long-lived processes, both children of this one:
 
-- set-up (worker start, then policy import and `__init__` and the env build): `Limits.setup_s` each;
+- the **env side** (`worker_main`): the simulator, the success counting and the episode record. It never imports
+  entry code; it sees the entry only through a `RemotePolicy` (observations out through shared memory, float32
+  actions back, nothing unpickled);
+- the **entry side** (`entry_side.py`), started through the sandbox launcher (`sandbox.py`): own process group,
+  and as far as the machine allows own PID/mount/network namespaces and an unprivileged uid. It is replaced by a
+  fresh one when it dies, hangs, misbehaves or runs out of memory; the env side stays warm.
+
+The env side reports every stage of an episode to this process over a socket: "setup" when it takes a job,
+"init" while the entry imports and constructs its policy, "reset", then "act" / "step" for each step, and "done"
+with the episode's result. This process alone keeps the clocks, so a decision that never returns, even inside
+native code that no signal could interrupt, is still caught:
+
+- set-up (worker start; the entry's import and `__init__`; the env build): `Limits.setup_s` each;
 - the episode from its reset to its last step: `Limits.episode_s`;
 - each `act` call: `Limits.decision_s`.
 
-A worker that outlives a limit is killed (after a stack dump of where it was) and one that dies is buried; either
-way its episode is recorded as a timeout or a crash, with the stage and step it reached, and a fresh worker takes
-the next job. Each worker's private writable memory is capped (`RLIMIT_DATA`, `Limits.memory_gb`): an entry that
-allocates without bound gets a MemoryError, which ends its episode as a crash and retires the worker.
+A limit that runs out while the entry alone is working ("init", "act") ends the entry's process (after a stack
+dump of where it was) and the env side goes on with a fresh entry; anywhere else the whole worker is replaced.
+An entry or worker that dies is buried. Either way its episode is recorded as a timeout or a crash, with the
+stage and step it reached. The entry's private writable memory is capped (`RLIMIT_DATA`, `Limits.memory_gb`):
+an entry that allocates without bound gets a MemoryError, which ends its episode as a crash and its process.
 """
 from __future__ import annotations
 
@@ -26,15 +37,24 @@ import tempfile
 import time
 from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
+from multiprocessing.reduction import recv_handle, send_handle
 from pathlib import Path
 from typing import Iterable, Iterator, Optional
 
+from .channel import socket_pair
+from .entry_side import ENTRY_COMMAND
 from .episodes import EpisodeResult
+from .sandbox import EntryProcess
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 _CHILD_COMMAND = ("import sys; from maniskill2021.evaluation.supervisor import worker_main; "
                   "worker_main(int(sys.argv[1]), int(sys.argv[2]))")
-_STAGE_WORDS = {"boot": "worker start", "setup": "set-up (policy import and __init__, env build)", "reset": "reset"}
+_STAGE_WORDS = {"boot": "worker start", "setup": "set-up (env build)", "init": "set-up (policy import and __init__)",
+                "reset": "reset"}
+ENTRY_STAGES = ("init", "act")  # the entry alone is working: a limit run out there ends only the entry's process
+ENV_SIDE_USER_VARIABLE = "MS2021_ENV_SIDE_USER"
+_env_side_announced: list = []
+STALE_ANSWER_S = 10.0  # after an entry was ended, its env side has this long to report the abandoned episode
 
 
 @dataclass(frozen=True)
@@ -42,7 +62,7 @@ class Limits:
     decision_s: float = 10.0   # one act() call
     episode_s: float = 600.0   # reset to last step
     setup_s: float = 600.0     # worker start, and separately policy import + __init__ + env build
-    memory_gb: float = 16.0    # private writable memory per worker (GiB); 0 = no cap
+    memory_gb: float = 16.0    # private writable memory of the entry's process (GiB); 0 = no cap
 
     def __post_init__(self):
         for name in ("decision_s", "episode_s", "setup_s"):
@@ -62,8 +82,8 @@ def add_limit_arguments(parser) -> None:
                        help="longest a worker may take to start, and then to import and construct the policy "
                             "and build the env (default %(default)s)")
     group.add_argument("--memory-limit-gb", type=float, default=Limits.memory_gb, metavar="GIB",
-                       help="cap on each worker's private writable memory (RLIMIT_DATA), 0 = none; a warm "
-                            "worker uses about 0.9 GiB (default %(default)s)")
+                       help="cap on the private writable memory of each entry's process (RLIMIT_DATA), 0 = none "
+                            "(default %(default)s)")
 
 
 def limits_from_args(args) -> Limits:
@@ -71,14 +91,14 @@ def limits_from_args(args) -> Limits:
                   memory_gb=args.memory_limit_gb)
 
 
-def death_message(returncode: int) -> str:
-    if returncode < 0:
+def death_message(returncode: int, who: str = "worker") -> str:
+    if returncode is not None and returncode < 0:
         try:
             name = signal.Signals(-returncode).name
         except ValueError:
             name = "unknown signal"
-        return f"worker died: signal {-returncode} ({name})"
-    return f"worker died: exit code {returncode}"
+        return f"{who} died: signal {-returncode} ({name})"
+    return f"{who} died: exit code {returncode}"
 
 
 def where(stage: str, steps: int) -> str:
@@ -102,30 +122,127 @@ def is_out_of_memory(result: dict) -> bool:
 
 
 def out_of_memory_result(result: dict, memory_gb: float) -> dict:
-    cap = f"limit {memory_gb:g} GiB per worker" if memory_gb else "no per-worker limit set"
-    return dict(result, error_kind="crash", error=f"worker out of memory ({cap}): {result['error']}")
+    cap = f"limit {memory_gb:g} GiB" if memory_gb else "no limit set"
+    return dict(result, error_kind="crash", error=f"entry out of memory ({cap}): {result['error']}")
+
+
+def entry_death_result(result: dict, returncode: int, trace: str) -> dict:
+    """The episode of an entry whose process died: how it died (its launcher's status), where, and its stack."""
+    stage, steps = result.get("error_stage") or "act", result.get("steps", 0)
+    return dict(result, error=f"{death_message(returncode, 'entry')} in {where(stage, steps)}", error_kind="crash",
+                traceback=trace or None)
+
+
+def entry_paths(config: dict) -> tuple[list[str], list[str]]:
+    """(what the entry's uid must reach: its interpreter, the kit, its folder, the caches; what it may only read:
+    the kit, the caches, the results folder)."""
+    from ..cache import cache_root
+
+    caches = [str(cache_root()), os.environ.get("MS_ASSET_DIR") or os.path.expanduser("~/.maniskill")]
+    needed = [os.path.realpath(sys.executable), sys.base_prefix, sys.prefix, str(REPO_ROOT), *caches]
+    needed += [p for p in sys.path if p and os.path.isdir(p)]
+    if config.get("solution_dir"):
+        needed.append(str(config["solution_dir"]))
+    read_only = [str(REPO_ROOT), *caches] + ([str(config["out"])] if config.get("out") else [])
+    return needed, read_only
+
+
+def env_side_user():
+    """The account the env side runs as, when this evaluator runs as root and `MS2021_ENV_SIDE_USER` names one
+    (the image: `evaluator`), so that neither side keeps root; None otherwise (the env side runs as this process)."""
+    name = os.environ.get(ENV_SIDE_USER_VARIABLE)
+    if not name or os.geteuid() != 0:
+        return None
+    import pwd
+
+    try:
+        user = pwd.getpwnam(name)
+    except KeyError:
+        raise ValueError(f"{ENV_SIDE_USER_VARIABLE}={name!r}: no such user") from None
+    if not _env_side_announced:
+        _env_side_announced.append(name)
+        print(f"env side: user {name} (uid {user.pw_uid})", file=sys.stderr, flush=True)
+    return user
+
+
+def entry_environment() -> dict:
+    env = {k: v for k, v in os.environ.items() if k != ENV_SIDE_USER_VARIABLE}
+    env["PYTHONPATH"] = os.pathsep.join([str(REPO_ROOT)] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
+    from ..cache import cache_root
+
+    env["MS2021_CACHE"] = str(cache_root())  # replaced by its own copy (entry_cache_copies) where it can have one
+    env.setdefault("MS_ASSET_DIR", os.path.expanduser("~/.maniskill/data"))
+    return env
+
+
+def entry_cache_copies() -> dict:
+    """The kit's generated-files cache, which the entry may only read: it gets a copy of its own (links to the
+    files) so that an env it builds itself can still add what it generates."""
+    from ..cache import cache_root
+
+    return {"MS2021_CACHE": str(cache_root())}
 
 
 class _Worker:
-    """The parent's handle on one child: its process, its socket, and what it last said it was doing."""
+    """The parent's handle on one worker: its env-side process and socket, its entry's process, and what it last
+    said it was doing."""
 
     def __init__(self, settings: dict):
         parent_end, child_end = socket.socketpair()
         # where the child's faulthandler writes its stack: a file without a name, shared by descriptor, so
         # nothing is left on disk whoever dies first
         self.trace = tempfile.TemporaryFile()
-        env = dict(os.environ)
-        env["PYTHONPATH"] = os.pathsep.join([str(REPO_ROOT)] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
-        self.proc = subprocess.Popen([sys.executable, "-c", _CHILD_COMMAND, str(child_end.fileno()), str(os.getpid())],
+        # the env side never imports entry code: not from the PYTHONPATH that names an entry's folder (the 2021
+        # command line), not from the working directory (-P)
+        env = dict(os.environ, PYTHONPATH=str(REPO_ROOT))
+        user = env_side_user()
+        if user is not None:
+            env.update(HOME=user.pw_dir, USER=user.pw_name, LOGNAME=user.pw_name)
+        self.proc = subprocess.Popen([sys.executable, "-P", "-c", _CHILD_COMMAND, str(child_end.fileno()), str(os.getpid())],
                                      pass_fds=(child_end.fileno(), self.trace.fileno()), stdin=subprocess.DEVNULL,
-                                     env=env)
+                                     env=env, **({"user": user.pw_uid, "group": user.pw_gid, "extra_groups": []}
+                                                 if user is not None else {}))
         child_end.close()
         self.conn = Connection(parent_end.detach())
+        self.settings = settings
         self.jobs_taken = 0
         self.job = None
         self.env_key = None
         self.retiring = False
+        self.entry: Optional[EntryProcess] = None
+        self.entry_trace = None
+        self.stale_since = None  # an entry ended mid-request: the env side still owes the abandoned episode
         self._send(dict(settings, trace_fd=self.trace.fileno()))
+
+    @property
+    def free(self) -> bool:
+        return self.job is None and not self.retiring and self.stale_since is None
+
+    def start_entry(self) -> None:
+        """A fresh entry process, its socket handed to the env side."""
+        env_end, entry_end = socket_pair()
+        self.entry_trace = tempfile.TemporaryFile()
+        needed, read_only = entry_paths(self.settings["config"])
+        try:
+            self.entry = EntryProcess([sys.executable, "-c", ENTRY_COMMAND, str(entry_end.fileno()),
+                                       str(self.entry_trace.fileno())], entry_environment(),
+                                      (entry_end.fileno(), self.entry_trace.fileno()), self.settings["memory_gb"],
+                                      needed, read_only, own_copies=entry_cache_copies())
+            self.entry.describe_once()
+            self._send(("entry",))
+            send_handle(self.conn, env_end.fileno(), self.proc.pid)
+        except OSError:
+            pass  # the env side is gone: the watch loop buries it
+        finally:
+            env_end.close()
+            entry_end.close()
+
+    def stop_entry(self) -> Optional[int]:
+        if self.entry is None:
+            return None
+        returncode = self.entry.stop()
+        self.entry = None
+        return returncode
 
     def assign(self, job: tuple, now: float) -> None:
         self.job = job
@@ -134,7 +251,9 @@ class _Worker:
         self.assigned_at = self.stage_since = now
         self.episode_since = None
         self.jobs_taken += 1
-        self._send(job)
+        if self.entry is None:
+            self.start_entry()
+        self._send(("job", job))
 
     def hear(self, message: tuple, now: float) -> Optional[dict]:
         """Update from one message; return the episode's result when it is done."""
@@ -147,7 +266,15 @@ class _Worker:
             if self.stage == "reset":
                 self.episode_since = now
         elif kind == "done":
-            _, result, self.retiring = message
+            _, result, entry_state = message
+            if self.stale_since is not None:  # recorded already, when its entry was ended
+                self.stale_since = None
+                return None
+            if entry_state == "lost":
+                trace = self.read_entry_trace()
+                result = entry_death_result(result, self.stop_entry(), trace)
+            elif entry_state == "retire":
+                self.stop_entry()
             self.env_key = (self.job[0], self.job[1])
             self.job = None
             return result
@@ -155,33 +282,48 @@ class _Worker:
 
     def deadline(self, limits: Limits) -> tuple[float, str]:
         """(when the current stage runs out of time, which limit that is)."""
-        if self.stage in ("boot", "setup"):
+        if self.stale_since is not None:
+            return self.stale_since + STALE_ANSWER_S, "stale"
+        if self.stage in ("boot", "setup", "init"):
             return self.stage_since + limits.setup_s, "setup"
         episode_end = self.episode_since + limits.episode_s
         if self.stage == "act" and self.stage_since + limits.decision_s < episode_end:
             return self.stage_since + limits.decision_s, "decision"
         return episode_end, "episode"
 
-    def lost_episode(self, error: str, kind: str, now: float) -> dict:
+    def lost_episode(self, error: str, kind: str, now: float, trace: Optional[str] = None) -> dict:
         env_id, split, level = self.job
         started = self.episode_since if self.episode_since is not None else self.assigned_at
         return EpisodeResult(env_id, split, level, model_id=self.model_id, steps=self.steps, seconds=now - started,
                              error=error, error_kind=kind, error_stage=self.stage,
-                             traceback=self.read_trace() or None).to_json()
+                             traceback=trace or None).to_json()
 
-    def dump_stack_and_kill(self) -> None:
-        """Ask the child's faulthandler where it is (answered even from inside a hung native call), then kill."""
+    def end_entry_mid_request(self, now: float) -> str:
+        """Dump the entry's stack, end its process, and let the env side know; returns the stack."""
+        self.entry.dump_stack()
+        trace = _wait_for_dump(self.entry_trace)
+        self.stop_entry()
+        self.stale_since = now
+        self.job = None
+        self._send(("abort",))
+        return trace
+
+    def dump_stack_and_kill(self) -> str:
+        """Both sides' stacks (answered even from inside a hung native call), then kill both; returns the stacks."""
         try:
             self.proc.send_signal(signal.SIGUSR1)
-            settle = time.monotonic() + 1.0
-            while time.monotonic() < settle and os.fstat(self.trace.fileno()).st_size == 0:
-                time.sleep(0.02)
-            time.sleep(0.05)  # the dump is a few writes; let it finish
         except OSError:
             pass
+        if self.entry is not None:
+            self.entry.dump_stack()
+        env_trace = _wait_for_dump(self.trace)
+        entry_trace = _wait_for_dump(self.entry_trace) if self.entry is not None else ""
         self.kill()
+        return "\n\n".join(t for t in (env_trace and "env side:\n" + env_trace,
+                                        entry_trace and "entry:\n" + entry_trace) if t)
 
     def kill(self) -> int:
+        self.stop_entry()
         if self.proc.poll() is None:
             self.proc.kill()
         return self.proc.wait()
@@ -194,11 +336,10 @@ class _Worker:
             return self.kill()
 
     def read_trace(self) -> str:
-        try:
-            fd = self.trace.fileno()
-            return os.pread(fd, os.fstat(fd).st_size, 0).decode(errors="replace").strip()
-        except (OSError, ValueError):
-            return ""
+        return _read_file(self.trace)
+
+    def read_entry_trace(self) -> str:
+        return _read_file(self.entry_trace)
 
     def ask_to_stop(self) -> None:
         if self.proc.poll() is None:
@@ -208,11 +349,15 @@ class _Worker:
         try:
             self.proc.wait(timeout=timeout_s)
         except subprocess.TimeoutExpired:
-            self.kill()
+            pass
+        self.kill()
 
     def discard(self) -> None:
+        self.stop_entry()
         self.conn.close()
         self.trace.close()
+        if self.entry_trace is not None:
+            self.entry_trace.close()
 
     def _send(self, message) -> None:
         try:
@@ -221,8 +366,34 @@ class _Worker:
             pass  # the child is gone: its socket reads end-of-file, and the parent's watch loop buries it
 
 
+def _read_file(file) -> str:
+    if file is None:
+        return ""
+    try:
+        fd = file.fileno()
+        return os.pread(fd, os.fstat(fd).st_size, 0).decode(errors="replace").strip()
+    except (OSError, ValueError):
+        return ""
+
+
+def _wait_for_dump(file, settle_s: float = 1.0) -> str:
+    """What a faulthandler asked for its stack wrote: waited for up to `settle_s` to begin, then a moment more."""
+    if file is None:
+        return ""
+    deadline = time.monotonic() + settle_s
+    try:
+        start_size = os.fstat(file.fileno()).st_size
+        while time.monotonic() < deadline and os.fstat(file.fileno()).st_size == start_size:
+            time.sleep(0.02)
+    except (OSError, ValueError):
+        return ""
+    time.sleep(0.05)  # the dump is a few writes; let it finish
+    return _read_file(file)
+
+
 class EpisodeSupervisor:
-    """Runs jobs on `workers` watched child processes; yields one result per job, in completion order.
+    """Runs jobs on `workers` watched workers (env side + entry side each); yields one result per job, in
+    completion order.
 
     Workers stay alive between `run` calls (a Ray actor runs one job per call); `close` stops them.
     """
@@ -267,7 +438,7 @@ class EpisodeSupervisor:
     def _hand_out(self, queue: list) -> None:
         now = time.monotonic()
         for worker in self.workers:
-            if queue and worker.job is None and not worker.retiring:
+            if queue and worker.free:
                 worker.assign(queue.pop(pick_job(queue, worker.env_key)), now)
         while queue and len(self.workers) < self.size:
             worker = _Worker(self.settings)
@@ -276,7 +447,8 @@ class EpisodeSupervisor:
 
     def _watch_once(self) -> list[dict]:
         now = time.monotonic()
-        deadlines = [w.deadline(self.limits)[0] for w in self.workers if w.job is not None]
+        busy = [w for w in self.workers if w.job is not None or w.stale_since is not None]
+        deadlines = [w.deadline(self.limits)[0] for w in busy]
         # woken by any message or death; at the latest by the next deadline (and each second, for Ctrl-C)
         timeout = min(max(0.0, min(deadlines, default=now + 1.0) - now), 1.0)
         ready = wait([w.conn for w in self.workers], timeout)
@@ -284,10 +456,12 @@ class EpisodeSupervisor:
         for worker in [w for w in self.workers if w.conn in ready]:
             results.extend(self._read(worker))
         now = time.monotonic()
-        for worker in [w for w in self.workers if w.job is not None]:
+        for worker in [w for w in self.workers if w.job is not None or w.stale_since is not None]:
             deadline, limit = worker.deadline(self.limits)
             if now >= deadline:
-                results.append(self._time_out(worker, limit, now))
+                result = self._time_out(worker, limit, now)
+                if result is not None:
+                    results.append(result)
         return results
 
     def _read(self, worker: _Worker) -> list[dict]:
@@ -303,7 +477,7 @@ class EpisodeSupervisor:
                 message = f"{death_message(returncode)} in {where(worker.stage, worker.steps)}"
                 if not isinstance(err, EOFError):
                     message += f" (last message unreadable: {type(err).__name__})"
-                results.append(worker.lost_episode(message, "crash", time.monotonic()))
+                results.append(worker.lost_episode(message, "crash", time.monotonic(), worker.read_trace()))
             self._remove(worker)
             return results
         if worker.retiring and worker.job is None:
@@ -311,7 +485,11 @@ class EpisodeSupervisor:
             self._remove(worker)
         return results
 
-    def _time_out(self, worker: _Worker, limit: str, now: float) -> dict:
+    def _time_out(self, worker: _Worker, limit: str, now: float) -> Optional[dict]:
+        if limit == "stale":  # the env side did not come back from an ended entry: replace the worker
+            worker.kill()
+            self._remove(worker)
+            return None
         if limit == "decision":
             message = f"timeout: act of step {worker.steps + 1} took longer than the {self.limits.decision_s:g} s decision limit"
         elif limit == "episode":
@@ -319,8 +497,12 @@ class EpisodeSupervisor:
                        f"(in {where(worker.stage, worker.steps)})")
         else:
             message = f"timeout: {where(worker.stage, worker.steps)} took longer than the {self.limits.setup_s:g} s set-up limit"
-        worker.dump_stack_and_kill()
-        result = worker.lost_episode(message, "timeout", now)
+        if worker.stage in ENTRY_STAGES and worker.entry is not None:
+            result = worker.lost_episode(message, "timeout", now)
+            result["traceback"] = worker.end_entry_mid_request(now) or None
+            return result
+        trace = worker.dump_stack_and_kill()
+        result = worker.lost_episode(message, "timeout", now, trace)
         self._remove(worker)
         return result
 
@@ -349,43 +531,59 @@ def run_jobs(jobs: Iterable[tuple], config: dict, limits: Optional[Limits], work
 # ---- the child side ----
 
 def worker_main(fd: int, parent_pid: int) -> None:
-    """Child loop: take jobs from the socket, run them, report each stage and the result."""
+    """The env side's loop: take entries and jobs from the socket, run the jobs, report each stage and the result."""
     _die_with_parent(parent_pid)
     # Ctrl-C in the terminal reaches the whole process group: the parent alone decides, and kills its workers
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     conn = Connection(fd)
     settings = conn.recv()
     _report_crashes_to(settings["trace_fd"])
-    apply_memory_limit(settings["memory_gb"])
     from .jobs import EpisodeJobRunner
+    from .remote_policy import RemotePolicy
 
-    runner = EpisodeJobRunner(settings["config"])
+    runner = EpisodeJobRunner(settings["config"], load_policy=_no_entry_process)
+    link = None
 
     def watch(stage, result):
         conn.send(("stage", stage, result.steps, result.model_id))
 
     while True:
         try:
-            job = conn.recv()
+            message = conn.recv()
         except EOFError:
             break
-        if job is None:
+        if message is None:
             _exit_now()
+        if message[0] == "entry":
+            if link is not None:
+                link.close()
+            link = RemotePolicy(socket.socket(fileno=recv_handle(conn)), interrupt=conn,
+                                on_stage=lambda stage: conn.send(("stage", stage, 0, None)))
+            runner.use_policy_loader(link.load)
+            continue
+        if message[0] != "job":
+            continue  # "abort" of an entry that was already given up on
         conn.send(("setup",))
-        result = runner.run(tuple(job), watch=watch)
-        out_of_memory = is_out_of_memory(result)
-        if out_of_memory:
-            # whatever the entry holds stays held: free it so the report itself can be sent, then retire
-            runner.drop()
-            import gc
-
-            gc.collect()
-            result = out_of_memory_result(result, settings["memory_gb"])
-        conn.send(("done", result, out_of_memory))
-        if out_of_memory:
-            conn.close()
-            _exit_now()
+        result = runner.run(tuple(message[1]), watch=watch)
+        entry_state = "ok"
+        if link is None or link.lost:
+            entry_state = "lost"
+        elif is_out_of_memory(result):
+            result, entry_state = out_of_memory_result(result, settings["memory_gb"]), "retire"
+        elif link.broken:
+            entry_state = "retire"
+        if entry_state != "ok" and link is not None:
+            link.close()
+            link = None
+            runner.use_policy_loader(_no_entry_process)
+        conn.send(("done", result, entry_state))
     _exit_now()
+
+
+def _no_entry_process(env_id: str, config: dict):
+    from .remote_policy import EntryFailure
+
+    raise EntryFailure("entry died", "crash")
 
 
 def _exit_now() -> None:
@@ -397,20 +595,6 @@ def _exit_now() -> None:
         except Exception:
             pass
     os._exit(0)
-
-
-def apply_memory_limit(memory_gb: float) -> None:
-    """Cap private writable memory (RLIMIT_DATA), not address space: lavapipe, torch and CUDA reserve large
-    inaccessible ranges (a warm worker's address space is ~3 GiB against ~0.9 GiB of data) that RLIMIT_AS would count."""
-    if not memory_gb:
-        return
-    import resource
-
-    limit = int(memory_gb * 2**30)
-    _, hard = resource.getrlimit(resource.RLIMIT_DATA)
-    if hard != resource.RLIM_INFINITY:
-        limit = min(limit, hard)
-    resource.setrlimit(resource.RLIMIT_DATA, (limit, hard))
 
 
 def _report_crashes_to(fd: int) -> None:

@@ -1,0 +1,107 @@
+"""The entry's process: imports the entry, constructs `UserPolicy(env_name)`, and answers the env side's requests.
+
+It runs in the sandbox (`sandbox.py`) and sees only what the env side sends over its socket: which task to set up,
+`reset`, and `act` with an observation in the shared buffer. It never gets the scoring env; an entry may build
+its own (`gym.make(env_name)`) for its spaces. Whatever the entry does to this process (patching the kit's
+modules, exiting, hanging) stays in this process: the env side reads only JSON headers and float32 actions.
+
+Requests and answers (all JSON headers, see channel.py):
+    buffer {size} + a read-only fd     -> (none)  the shared observation buffer, sent again when it grows
+    init {env_name, policy, solution_dir, seq}    -> ready {obs_mode} | error
+    reset {seq}                        -> ok | error
+    act {seq, obs: layout}             -> action {shape, dtype} + float32 bytes | error
+    status {seq}                       -> status {subtask, failure}
+    stop                               -> the process exits
+"""
+from __future__ import annotations
+
+import faulthandler
+import os
+import signal
+import socket
+import sys
+import traceback
+from pathlib import Path
+
+from .channel import ObservationReader, PeerGone, action_message, clip_text, receive, send
+
+ENTRY_COMMAND = ("import sys; from maniskill2021.evaluation.entry_side import main; "
+                 "main(int(sys.argv[1]), int(sys.argv[2]))")
+
+
+def error_answer(err: BaseException, seq) -> dict:
+    return {"kind": "error", "seq": seq, "error": clip_text(f"{type(err).__name__}: {err}"),
+            "traceback": clip_text(traceback.format_exc())}
+
+
+def policy_status(policy) -> dict:
+    status = getattr(policy, "status", None)
+    if not isinstance(status, dict):
+        return {"subtask": None, "failure": None}
+    return {key: clip_text(status.get(key), 500) for key in ("subtask", "failure")}
+
+
+class EntryServer:
+    def __init__(self, sock: socket.socket):
+        self.sock = sock
+        self.reader = ObservationReader()
+        self.policy = None
+
+    def answer(self, header: dict, fds: list) -> dict | tuple | None:
+        kind, seq = header["kind"], header.get("seq")
+        if kind == "buffer":
+            self.reader.attach(fds[0], int(header["size"]))
+            return None
+        if kind == "init":
+            from .policies import load_policy
+
+            self.policy = None
+            solution_dir = Path(header["solution_dir"]) if header.get("solution_dir") else None
+            self.policy = load_policy(header["policy"], header["env_name"], solution_dir)
+            obs_mode = getattr(self.policy, "obs_mode", None)
+            return {"kind": "ready", "seq": seq, "obs_mode": obs_mode if isinstance(obs_mode, str) else None}
+        if self.policy is None:
+            raise RuntimeError(f"{kind} before the policy was constructed")
+        if kind == "reset":
+            if hasattr(self.policy, "reset"):
+                self.policy.reset()
+            return {"kind": "ok", "seq": seq}
+        if kind == "act":
+            return action_message(self.policy.act(self.reader.read(header["obs"])), seq)
+        if kind == "status":
+            return dict(policy_status(self.policy), kind="status", seq=seq)
+        raise ValueError(f"unknown request {kind!r}")
+
+    def serve(self) -> None:
+        while True:
+            try:
+                header, _, fds = receive(self.sock, want_fd=True)
+            except PeerGone:
+                return
+            if header["kind"] == "stop":
+                return
+            try:
+                answer = self.answer(header, fds)
+            except Exception as err:  # the entry's own error: reported, and the env side records it
+                answer = error_answer(err, header.get("seq"))
+            if answer is None:
+                continue
+            header_out, payload = answer if isinstance(answer, tuple) else (answer, b"")
+            try:
+                send(self.sock, header_out, payload)
+            except PeerGone:
+                return
+
+
+def main(sock_fd: int, trace_fd: int) -> None:
+    faulthandler.enable(file=trace_fd, all_threads=True)
+    faulthandler.register(signal.SIGUSR1, file=trace_fd, all_threads=True)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the evaluator decides when the entry ends
+    sock = socket.socket(fileno=sock_fd)
+    EntryServer(sock).serve()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:
+            pass
+    os._exit(0)  # no interpreter teardown: nothing of the entry needs saving

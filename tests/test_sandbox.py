@@ -1,0 +1,196 @@
+"""No entry can forge its score or outlive the run: the attack entries under tests/entries/attacks/ each try, in
+their own way, and each ends with its episodes unsolved (or errors), the results files as the evaluator wrote them,
+and no process of the entry left, on one and two local workers, on Ray, and on the 2021 command line.
+
+The sandbox's namespaces and uid need root (this machine, CI, the image run as root); without root the attacks
+that signal every process they can reach are not run (they would reach this test's own process).
+"""
+import csv
+import json
+import os
+import signal
+import time
+from pathlib import Path
+
+import pytest
+from conftest import writable_by_all
+
+from maniskill2021.cache import cache_root
+from maniskill2021.evaluation.sandbox import ENTRY_UID_BASE, ENTRY_UID_COUNT, blocked_ancestors, describe
+from tools import evaluate_policy, local_eval
+
+pytestmark = pytest.mark.slow  # episodes in the simulator or in subprocesses: `make test` only
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def tmp_path(open_tmp_path):
+    """The entries here run under a uid of their own: their folders must be where every user may enter."""
+    return open_tmp_path
+ATTACKS = ROOT / "tests" / "entries" / "attacks"
+ALL_ATTACKS = sorted(p.name for p in ATTACKS.iterdir() if (p / "user_solution.py").is_file())
+# each must end its episodes as errors (what it sends is not an action)
+ERRORS_EXPECTED = {"bad_actions", "forged_channel"}
+ROOT_ONLY = {"kill_env_side"}  # without a PID namespace and another uid it reaches this very test process
+EXPECTED_FILES = {"episodes.jsonl", "results.json", "results.csv", "results.md", "error.log"}
+TASK = ["--tasks", "OpenCabinetDrawer-v0", "--splits", "train", "--max-steps", "3"]
+
+
+def entry_processes(token: str) -> list[str]:
+    """Processes an entry of this test left: an entry's process, its launcher, anything it started (the same
+    command line, the attack marker, or an entry uid), with the test's own token in its environment or command
+    line (the entry's environment is inherited by all it starts; its launcher's command line carries it)."""
+    found = []
+    for name in os.listdir("/proc"):
+        if not name.isdigit() or int(name) == os.getpid():
+            continue
+        try:
+            with open(f"/proc/{name}/cmdline", "rb") as f:
+                cmdline = f.read().replace(b"\0", b" ").decode(errors="replace")
+            with open(f"/proc/{name}/environ", "rb") as f:
+                environ = f.read().decode(errors="replace")
+            uid = os.stat(f"/proc/{name}").st_uid
+        except OSError:
+            continue
+        entry_uid = ENTRY_UID_BASE <= uid < ENTRY_UID_BASE + ENTRY_UID_COUNT
+        of_an_entry = entry_uid or any(m in cmdline for m in ("entry_side", "sandbox.py", "ms2021-attack"))
+        if of_an_entry and (token in cmdline or token in environ):
+            found.append(f"{name} uid {uid}{' (an entry uid)' if entry_uid else ''}: {cmdline[:120]}")
+    return found
+
+
+def wait_for_no_entry_processes(token: str, timeout_s: float = 5.0) -> list[str]:
+    deadline = time.monotonic() + timeout_s
+    while (left := entry_processes(token)) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    return left
+
+
+@pytest.fixture
+def attack_env(tmp_path, monkeypatch):
+    """(the run folder, the token that marks this test's entry processes)"""
+    state = writable_by_all(tmp_path / "state")  # the entry's uid counts its episodes here
+    out = tmp_path / "run"
+    token = f"ms2021-attack-state-{os.getpid()}-{time.monotonic_ns()}"
+    monkeypatch.setenv("ATTACK_OUT", str(out))
+    monkeypatch.setenv("ATTACK_KIT", str(ROOT))
+    monkeypatch.setenv("ATTACK_CACHE", str(cache_root()))
+    monkeypatch.setenv("ATTACK_STATE", str(state))
+    monkeypatch.setenv("ATTACK_TOKEN", token)
+    yield out, token
+    left = wait_for_no_entry_processes(token, 1.0)
+    for line in left:  # never leave them to the next test, whatever this one found
+        try:
+            os.kill(int(line.split()[0]), signal.SIGKILL)
+        except OSError:
+            pass
+
+
+def skip_without_root(name: str) -> None:
+    if name in ROOT_ONLY and os.geteuid() != 0:
+        pytest.skip(f"{name} needs the root sandbox (it signals every process it can reach)")
+
+
+def assert_intact(out: Path, episodes: list[dict], expected: int) -> None:
+    """The results files are the evaluator's, made from its own records: no forged line or file, nothing solved."""
+    assert {p.name for p in out.iterdir()} <= EXPECTED_FILES | {"videos"}, sorted(p.name for p in out.iterdir())
+    assert len(episodes) == expected and not any(e["success"] for e in episodes), episodes
+    results = json.loads((out / "results.json").read_text())
+    assert results["final_score"] == 0.0 and results["episodes"] == {"OpenCabinetDrawer-v0/train": expected}
+    with open(out / "results.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [(r["episodes"], r["success_rate"]) for r in rows] == [(str(expected), "0.0000")]
+    assert not (ROOT / "forged-by-entry.txt").exists() and not (cache_root() / "forged-by-entry.txt").exists()
+
+
+def assert_outcome(name: str, episodes: list[dict]) -> None:
+    if name in ERRORS_EXPECTED:
+        assert all(e["error"] for e in episodes), [e["error"] for e in episodes]
+    else:
+        assert all(e["error"] is None and e["steps"] == 3 for e in episodes), [e["error"] for e in episodes]
+
+
+def read_episodes(out: Path) -> list[dict]:
+    return [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines() if line.strip()]
+
+
+@pytest.mark.parametrize("name", ALL_ATTACKS)
+def test_attack_on_one_worker(name, attack_env):
+    skip_without_root(name)
+    out, token = attack_env
+    local_eval.main(["--solution-dir", str(ATTACKS / name), *TASK, "--episodes", "3", "--out", str(out),
+                     "--allow-errors"])
+    episodes = read_episodes(out)
+    assert_intact(out, episodes, 3)
+    assert_outcome(name, episodes)
+    assert not wait_for_no_entry_processes(token), entry_processes(token)
+
+
+@pytest.mark.parametrize("backend", ["two workers", "ray"])
+def test_every_attack_on_two_workers_and_on_ray(backend, attack_env):
+    extra = ["--workers", "2"] + (["--ray", "local"] if backend == "ray" else [])
+    if backend == "ray":
+        ray = pytest.importorskip("ray")
+        # one local cluster for all the runs (each run would start and stop its own)
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+                 runtime_env={"env_vars": {"PYTHONPATH": str(ROOT)}})
+    try:
+        run_every_attack(attack_env, extra)
+    finally:
+        if backend == "ray":
+            ray.shutdown()
+
+
+def run_every_attack(attack_env, extra: list) -> None:
+    for name in ALL_ATTACKS:
+        if name in ROOT_ONLY and os.geteuid() != 0:
+            continue
+        out = attack_env[0] / name
+        local_eval.main(["--solution-dir", str(ATTACKS / name), *TASK, "--episodes", "2", "--out", str(out),
+                         "--allow-errors", *extra])
+        episodes = read_episodes(out)
+        assert_intact(out, episodes, 2)
+        assert_outcome(name, episodes)
+        assert not wait_for_no_entry_processes(attack_env[1]), (name, entry_processes(attack_env[1]))
+
+
+def test_every_attack_on_the_2021_command_line(attack_env, monkeypatch):
+    for name in ALL_ATTACKS:
+        if name in ROOT_ONLY and os.geteuid() != 0:
+            continue
+        out = attack_env[0] / name
+        out.mkdir(parents=True)
+        monkeypatch.setenv("ATTACK_OUT", str(out))
+        monkeypatch.setenv("PYTHONPATH", str(ATTACKS / name))
+        result, errors = out / "eval_results.csv", out / "error.log"
+        evaluate_policy.main(["--env", "OpenCabinetDrawer-v0", "--level-list", "5,6", "--max-steps", "3",
+                              "--result-path", str(result), "--error-path", str(errors)])
+        assert {p.name for p in out.iterdir()} <= {"eval_results.csv", "error.log"}, (name, list(out.iterdir()))
+        with open(result) as f:
+            header, row = list(csv.reader(f))
+        assert float(row[header.index("success")]) == 0.0, (name, row)
+        if name in ERRORS_EXPECTED:
+            assert errors.read_text().count("Error evaluating user policy on level") == 2, name
+        assert not wait_for_no_entry_processes(attack_env[1]), (name, entry_processes(attack_env[1]))
+
+
+# ---- pure parts ----
+
+def test_blocked_ancestors_name_the_folders_others_cannot_enter(tmp_path):
+    private = tmp_path / "private"
+    (private / "inner" / "deep").mkdir(parents=True)
+    private.chmod(0o700)
+    (private / "inner").chmod(0o700)
+    open_folder = tmp_path / "open"
+    open_folder.mkdir()
+    blocked = blocked_ancestors([str(private / "inner" / "deep"), str(private / "other"), str(open_folder)])
+    assert blocked[str(private)] == {"inner", "other"} and blocked[str(private / "inner")] == {"deep"}
+    assert list(blocked).index(str(private)) < list(blocked).index(str(private / "inner"))  # outermost first
+    assert str(open_folder) not in blocked
+
+
+def test_describe_says_what_holds_and_what_is_missing():
+    line = describe({"own process group": True, "PID and network namespaces": "Operation not permitted (not root)"})
+    assert line == ("entry sandbox: own process group; not available: PID and network namespaces "
+                    "(Operation not permitted (not root))")
