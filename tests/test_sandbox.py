@@ -9,6 +9,7 @@ import csv
 import json
 import os
 import signal
+import sys
 import time
 from pathlib import Path
 
@@ -194,3 +195,70 @@ def test_describe_says_what_holds_and_what_is_missing():
     line = describe({"own process group": True, "PID and network namespaces": "Operation not permitted (not root)"})
     assert line == ("entry sandbox: own process group; not available: PID and network namespaces "
                     "(Operation not permitted (not root))")
+
+
+PROBE = '''
+import json, os, socket, sys
+facts = {"uid": os.getuid(), "groups": os.getgroups(), "pid": os.getpid(),
+         "visible": sorted(int(p) for p in os.listdir("/proc") if p.isdigit())}
+try:
+    open(os.path.join(sys.argv[2], "probe-written"), "w").close()
+    facts["wrote_kit"] = True
+except OSError as err:
+    facts["wrote_kit"] = err.errno
+try:
+    socket.create_connection(("192.0.2.1", 53), timeout=1)
+    facts["network"] = True
+except OSError:
+    facts["network"] = False
+try:
+    os.kill(int(sys.argv[3]), 0)
+    facts["signalled_evaluator"] = True
+except OSError as err:
+    facts["signalled_evaluator"] = err.errno
+os.write(int(sys.argv[1]), json.dumps(facts).encode())
+'''
+
+
+def start_probe(code: str, read_only: list, needed: list):
+    from maniskill2021.evaluation.sandbox import EntryProcess
+
+    read_end, write_end = os.pipe()
+    entry = EntryProcess([sys.executable, "-I", "-c", code, str(write_end), str(ROOT), str(os.getpid())], dict(os.environ),
+                         (write_end,), 2.0, needed, read_only)
+    os.close(write_end)
+    return entry, read_end
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="the namespaces and the entry's own uid need root")
+def test_entry_process_is_isolated_as_root(open_tmp_path):
+    import errno
+
+    entry, read_end = start_probe(PROBE, [str(ROOT)], [sys.prefix, sys.base_prefix, os.path.realpath(sys.executable)])
+    try:
+        facts = json.loads(os.read(read_end, 65536).decode())
+    finally:
+        os.close(read_end)
+        returncode = entry.stop()
+    assert returncode == 0 and "refused" not in entry.measures, entry.measures
+    assert ENTRY_UID_BASE <= facts["uid"] < ENTRY_UID_BASE + ENTRY_UID_COUNT and facts["groups"] == []
+    assert facts["visible"] == [1, facts["pid"]]  # its init and itself: no process of the evaluator
+    assert facts["wrote_kit"] in (errno.EROFS, errno.EACCES) and not (ROOT / "probe-written").exists()
+    assert facts["network"] is False and facts["signalled_evaluator"] in (errno.ESRCH, errno.EPERM)
+    line = describe(entry.measures)
+    assert "PID namespace" in line and "no network" in line and f"entry uid {facts['uid']}" in line
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="only a root evaluator could start an entry as root")
+def test_an_entry_never_runs_as_root(monkeypatch):
+    from maniskill2021.evaluation import sandbox
+
+    monkeypatch.setattr(sandbox, "reserve_uid", lambda: None)  # as if every uid of the range were taken
+    entry, read_end = start_probe("import os, sys; os.write(int(sys.argv[1]), b'ran')", [], [])
+    try:
+        ran = os.read(read_end, 16)
+    finally:
+        os.close(read_end)
+        returncode = entry.stop()
+    assert ran == b"" and returncode == 126
+    assert entry.measures["refused"] == "the entry would run as root (no free uid in the sandbox's range)"

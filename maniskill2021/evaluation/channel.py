@@ -121,15 +121,60 @@ def write_observation(buffer: memoryview, layout, obs) -> None:
     target[:] = array.reshape(-1)
 
 
+def _shared_view(buffer, leaf: dict) -> np.ndarray:
+    shape = tuple(int(n) for n in leaf["shape"])
+    count = int(np.prod(shape, dtype=np.int64))
+    return np.frombuffer(buffer, dtype=np.dtype(leaf["dtype"]), count=count, offset=int(leaf["offset"])).reshape(shape)
+
+
 def read_observation(buffer, layout):
     """The observation as fresh arrays (copies: the buffer is overwritten by the next step)."""
     if not isinstance(layout, dict):
         raise EntryProtocolError("an observation layout that is not an object")
     if "dict" in layout:
         return {key: read_observation(buffer, sub) for key, sub in layout["dict"].items()}
-    shape = tuple(int(n) for n in layout["shape"])
-    count = int(np.prod(shape, dtype=np.int64))
-    return np.frombuffer(buffer, dtype=np.dtype(layout["dtype"]), count=count, offset=int(layout["offset"])).reshape(shape).copy()
+    return _shared_view(buffer, layout).copy()
+
+
+def refill_observation(buffer, layout, previous) -> bool:
+    """Copy the new observation into the arrays of `previous` (held by one name of the caller's only) where nothing
+    else can still see them:
+    the same structure, and no reference to any of its dicts or arrays (nor a view of an array) left anywhere
+    else. Then the entry cannot tell the refill from fresh arrays, and a step costs no new memory (fresh 5 MB
+    arrays each step cost ~3 ms in page faults). Returns False, touching nothing, where it cannot."""
+    leaves = []
+    if not _only_ours(previous, layout, leaves):
+        return False
+    for target, leaf in leaves:
+        np.copyto(target, _shared_view(buffer, leaf))
+    return True
+
+
+# What holds each node while _only_ours looks at it, when nothing else does: the root, the caller's one name for
+# it, refill_observation's and _only_ours's arguments, getrefcount's own; any other node, its dict, `value` in
+# its parent's call, _only_ours's and getrefcount's arguments (CPython 3.11, the kit's interpreter; a test checks).
+OWN_REFERENCES = 4
+
+
+def _only_ours(node, layout, leaves: list) -> bool:
+    import sys
+
+    if sys.getrefcount(node) != OWN_REFERENCES:
+        return False
+    if "dict" in layout:
+        if type(node) is not dict or node.keys() != layout["dict"].keys():
+            return False
+        for key in layout["dict"]:
+            value = node[key]
+            if not _only_ours(value, layout["dict"][key], leaves):
+                return False
+        return True
+    if type(node) is not np.ndarray or not node.flags.owndata or not node.flags.writeable:
+        return False
+    if node.dtype.str != layout["dtype"] or list(node.shape) != list(layout["shape"]):
+        return False
+    leaves.append((node, layout))
+    return True
 
 
 class ObservationBuffer:
@@ -169,10 +214,11 @@ class ObservationBuffer:
 
 
 class ObservationReader:
-    """The entry side's read-only map of the env side's buffer."""
+    """The entry side's read-only map of the env side's buffer, and the last observation it handed out."""
 
     def __init__(self):
         self.map = None
+        self.last = None
 
     def attach(self, fd: int, size: int) -> None:
         if self.map is not None:
@@ -185,7 +231,11 @@ class ObservationReader:
     def read(self, layout):
         if self.map is None:
             raise EntryProtocolError("an observation before its buffer")
-        return read_observation(self.map, layout)
+        last, self.last = self.last, None
+        if last is None or not refill_observation(self.map, layout, last):
+            last = read_observation(self.map, layout)
+        self.last = last
+        return last
 
 
 # ---- actions ----

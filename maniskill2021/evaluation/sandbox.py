@@ -109,15 +109,8 @@ def lock_dir() -> str:
     return path
 
 
-def uids_with_processes() -> set[int]:
-    uids = set()
-    for name in os.listdir("/proc"):
-        if name.isdigit():
-            try:
-                uids.add(os.stat(f"/proc/{name}").st_uid)
-            except OSError:
-                pass
-    return uids
+def uids_with_processes() -> set:
+    return {_owner(name) for name in os.listdir("/proc") if name.isdigit()} - {None}
 
 
 def kill_uid(uid: int, rounds: int = 50) -> int:
@@ -138,10 +131,16 @@ def kill_uid(uid: int, rounds: int = 50) -> int:
 
 
 def _owner(pid: str):
+    """The real uid of process `pid` (from its status: /proc/PID itself belongs to root once a process makes itself
+    non-dumpable)."""
     try:
-        return os.stat(f"/proc/{pid}").st_uid
-    except OSError:
-        return None
+        with open(f"/proc/{pid}/status") as f:
+            for line in f:
+                if line.startswith("Uid:"):
+                    return int(line.split()[1])
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
 
 
 def describe(measures: dict) -> str:
@@ -400,6 +399,12 @@ def exec_entry(config: dict, measures: dict, status_fd: int) -> None:
         if dropped:
             measures[f"entry uid {uid}"] = measures.pop("entry uid")
             prctl(PR_SET_PDEATHSIG, signal.SIGKILL)  # a change of uid clears it
+        elif os.geteuid() == 0 and not config.get("user_namespace"):
+            # an entry never runs as root: better no entry than one that could undo every other measure
+            reason = measures.get("entry uid") if isinstance(measures.get("entry uid"), str) else "no free uid"
+            measures["refused"] = f"the entry would run as root ({reason})"
+            os.write(status_fd, (json.dumps(measures) + "\n").encode())
+            os._exit(126)
         try:
             prctl(PR_SET_NO_NEW_PRIVS, 1)
             measures["no_new_privs"] = True
@@ -514,9 +519,12 @@ def launcher_main(config: dict) -> None:
                 real_uid, real_gid = os.getuid(), os.getgid()
                 unshare(flags | CLONE_NEWUSER)
                 _write_id_maps(real_uid, real_gid)
+                config["user_namespace"] = True
             namespaces = True
         except OSError as err:
             measures["PID and network namespaces"] = f"{err.strerror or err} ({'as root' if root else 'not root'})"
+    if root and uid is None:
+        measures["entry uid"] = "no free uid in the sandbox's range"
     if uid is not None:
         measures["entry uid"] = True
         if not namespaces and blocked_ancestors(config["needed_paths"]):

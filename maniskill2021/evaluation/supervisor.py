@@ -272,7 +272,10 @@ class _Worker:
                 return None
             if entry_state == "lost":
                 trace = self.read_entry_trace()
+                refused = self.entry.measures.get("refused") if self.entry is not None else None
                 result = entry_death_result(result, self.stop_entry(), trace)
+                if refused:
+                    result["error"] = f"entry not started: {refused}"
             elif entry_state == "retire":
                 self.stop_entry()
             self.env_key = (self.job[0], self.job[1])
