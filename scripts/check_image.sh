@@ -156,7 +156,7 @@ record "Vulkan device is lavapipe" \
   "$("$ENGINE" run --rm --entrypoint /kit/.venv/bin/python "$TAG" -c 'import sapien; print(sapien.render.get_device_summary())' 2>&1 | grep -c 'llvmpipe')" "1"
 
 evaluate "kit entry, drawer" 1.0000 /kit/user_solution.py -- --env OpenCabinetDrawer-v0 --split test --level-list 2000
-record "env side runs as evaluator" "$(grep -c '^env side: user evaluator (uid 1000)' "$WORK/out/kit_entry__drawer/run.log")" "1"
+record "env side runs as evaluator" "$(grep -c 'env side: user evaluator (uid 1000)' "$WORK/out/kit_entry__drawer/run.log")" "1"
 record "entry runs as its own uid" "$(grep -o 'entry uid 59[0-9]*' "$WORK/out/kit_entry__drawer/run.log" | head -1 | cut -c1-12)" "entry uid 59"
 evaluate "kit entry, chair, --user 4242:4242" 1.0000 /kit/user_solution.py --user 4242:4242 -- \
   --env PushChair-v0 --split test --level-list 2000

@@ -125,3 +125,41 @@ def test_2021_entry_runs_unchanged_on_evaluate_policy(entry, tmp_path):
     with open(tmp_path / "eval_results.csv") as f:
         header, row = list(csv.reader(f))
     assert row[header.index("success")] == "0.0000"
+
+
+def test_a_2021_entry_gets_numpy_1_20_names_in_its_own_process_only(tmp_path, monkeypatch):
+    from tools import evaluate_policy, local_eval
+
+    entry = ENTRIES / "numpy_1_20"
+    source = (entry / "user_solution.py").read_text().splitlines()
+    line = next(i for i, text in enumerate(source, 1) if "astype(np.int)" in text)
+    out = tmp_path / "run"
+    assert local_eval.main(["--solution-dir", str(entry), "--tasks", "OpenCabinetDrawer-v0", "--splits", "train",
+                            "--episodes", "1", "--out", str(out)]) == 0
+    [episode] = scores_of_local_eval(out)
+    assert episode["success"], episode  # as on numpy 1.20: the kit's policy behind it opens the drawer
+    assert episode["numpy_removed_names"] == [f"np.int at {entry / 'user_solution.py'}:{line}"]
+    assert f"`np.int at {entry / 'user_solution.py'}:{line}`" in (out / "results.md").read_text()
+    assert not hasattr(np, "int"), "the evaluator's own process must not get the removed names"
+    monkeypatch.setenv("PYTHONPATH", str(entry))
+    result, errors = tmp_path / "eval_results.csv", tmp_path / "error.log"
+    assert evaluate_policy.main(["--env", "OpenCabinetDrawer-v0", "--split", "train", "--level-list", "1000",
+                                 "--result-path", str(result), "--error-path", str(errors)]) == 0
+    with open(result) as f:
+        header, row = list(csv.reader(f))
+    assert row[header.index("success")] == "1.0000"
+    assert "The entry used names numpy removed since 1.20 (answered with their 1.20 meaning): np.int at" in errors.read_text()
+
+
+def test_numpy_1_20_names_mean_what_they_meant():
+    import subprocess
+
+    code = ("import numpy as np\nfrom maniskill2021.api2021 import numpy120\nnumpy120.install()\n"
+            "assert np.array([1.7]).astype(np.int).dtype.kind == 'i' and np.float is float and np.object is object\n"
+            "assert np.isnan(np.NaN) and np.asscalar(np.array([3])) == 3 and np.product([2, 3]) == 6\n"
+            "assert np.alltrue([True]) and np.float_ is np.float64 and np.Inf == float('inf')\n"
+            "try:\n    np.no_such_name\nexcept AttributeError:\n    pass\nelse:\n    raise SystemExit('no error')\n"
+            "print(numpy120.uses())\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip().startswith("['np.int at <string>:4', 'np.float at <string>:4'")

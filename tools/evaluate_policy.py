@@ -105,6 +105,10 @@ def main(argv=None) -> int:
         w = csv.writer(f)
         w.writerow(["env"] + keys)
         w.writerow([args.env] + [f"{means[k]:.4f}" for k in keys])
+    used = sorted({use for r in results for use in r.get("numpy_removed_names") or []})
+    if used:  # answered with their numpy 1.20 meaning; said, since an entry may hide what failed without them
+        errors.append("The entry used names numpy removed since 1.20 (answered with their 1.20 meaning): "
+                      + "; ".join(used))
     if errors:
         args.error_path.write_text("\n".join(errors))
     width = max([len(k) for k in keys] + [3])

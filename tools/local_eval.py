@@ -30,7 +30,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 from maniskill2021.evaluation import POLICY_KINDS, levels_for, summarize
-from maniskill2021.evaluation.report import markdown_table, problems_markdown, problems_text, text_table
+from maniskill2021.evaluation.report import markdown_table, numpy_names_markdown, problems_markdown, problems_text, text_table
 from maniskill2021.evaluation.supervisor import add_limit_arguments, limits_from_args, run_jobs
 from maniskill2021.objects import SOURCES, splits_version
 from spec2021 import leaderboard_order
@@ -92,7 +92,8 @@ def write_reports(out: Path, episodes: list[dict], config: dict) -> dict:
     lines = [f"# Local evaluation: policy `{config['policy']}`", "", markdown_table(summary), "",
              f"Episodes per split: {sorted(set(summary['episodes'].values()))}; levels train 1000+i, test 2000+i; "
              f"objects: {config['objects']}{version}.", "", "## Errors, crashes and timeouts", "", problems_markdown(summary),
-             "", "## Failures", ""]
+             "", "## Names numpy removed since 1.20 that the entry used (answered with their 1.20 meaning)", "",
+             numpy_names_markdown(summary), "", "## Failures", ""]
     for key, reasons in sorted(failures.items()):
         lines.append(f"- {key}: " + "; ".join(f"{r} ({n})" for r, n in sorted(reasons.items(), key=lambda x: -x[1])))
     if not failures:

@@ -14,8 +14,9 @@ from typing import Callable, Optional
 
 # name -> its numpy 1.20 meaning, built from numpy 2 (a callable of the module)
 _MEANINGS: dict[str, Callable] = {
-    # the builtin-type aliases, deprecated in 1.20 and removed in 1.24
-    "int": lambda np: int, "float": lambda np: float, "bool": lambda np: bool, "object": lambda np: object,
+    # the builtin-type aliases, deprecated in 1.20 and removed in 1.24 (numpy 2 has its own `np.bool`, numpy's
+    # boolean type, which 1.20's `np.bool` = `bool` meant wherever a dtype is expected)
+    "int": lambda np: int, "float": lambda np: float, "object": lambda np: object,
     "str": lambda np: str, "complex": lambda np: complex, "long": lambda np: int, "unicode": lambda np: str,
     # functions removed in 1.23 / 2.0
     "asscalar": lambda np: (lambda a: np.asarray(a).item()),

@@ -10,7 +10,7 @@ Requests and answers (all JSON headers, see channel.py):
     init {env_name, policy, solution_dir, seq}    -> ready {obs_mode} | error
     reset {seq}                        -> ok | error
     act {seq, obs: layout}             -> action {shape, dtype} + float32 bytes | error
-    status {seq}                       -> status {subtask, failure}
+    status {seq}                       -> status {subtask, failure, numpy_removed_names}
     stop                               -> the process exits
 """
 from __future__ import annotations
@@ -35,10 +35,14 @@ def error_answer(err: BaseException, seq) -> dict:
 
 
 def policy_status(policy) -> dict:
+    """What the episode record shows of the entry: its own sub-task and failure note (a dict `status`, as the
+    kit's policies keep), and the removed numpy names it used."""
+    from ..api2021 import numpy120
+
     status = getattr(policy, "status", None)
-    if not isinstance(status, dict):
-        return {"subtask": None, "failure": None}
-    return {key: clip_text(status.get(key), 500) for key in ("subtask", "failure")}
+    fields = {key: clip_text(status.get(key), 500) for key in ("subtask", "failure")} if isinstance(status, dict) \
+        else {"subtask": None, "failure": None}
+    return dict(fields, numpy_removed_names=[clip_text(use, 500) for use in numpy120.uses()])
 
 
 class EntryServer:
@@ -53,10 +57,14 @@ class EntryServer:
             self.reader.attach(fds[0], int(header["size"]))
             return None
         if kind == "init":
-            from .policies import load_policy
+            from .policies import REPO_ROOT, load_policy
 
             self.policy = None
             solution_dir = Path(header["solution_dir"]) if header.get("solution_dir") else None
+            if header["policy"] == "user_solution" and solution_dir and solution_dir.resolve() != REPO_ROOT:
+                from ..api2021 import numpy120
+
+                numpy120.install()  # a 2021 entry gets numpy 1.20's names back, in this process only
             self.policy = load_policy(header["policy"], header["env_name"], solution_dir)
             obs_mode = getattr(self.policy, "obs_mode", None)
             return {"kind": "ready", "seq": seq, "obs_mode": obs_mode if isinstance(obs_mode, str) else None}

@@ -30,6 +30,7 @@ class EpisodeResult:
     error_stage: Optional[str] = None  # where it stopped: "boot", "setup", "reset", "act" or "step"
     traceback: Optional[str] = None
     final_agent_sha1: Optional[str] = None  # fingerprint of the last agent vector: backends must agree on it
+    numpy_removed_names: list = field(default_factory=list)  # "np.int at FILE:LINE": numpy 1.20 names a 2021 entry used
 
     def to_json(self) -> dict:
         return asdict(self)
@@ -93,6 +94,7 @@ def run_episode(env, policy, env_id: str, split: str, level: int, max_steps: Opt
         result.subtask = status.get("subtask")
         # a policy may note a suspected problem that the episode then recovers from: only failures explain
         result.failure = None if result.success else status.get("failure")
+        result.numpy_removed_names = list(status.get("numpy_removed_names") or [])
     result.seconds = time.perf_counter() - start
     if decide:
         result.decision_ms_median = float(np.median(decide))

@@ -89,7 +89,9 @@ class RemotePolicy:
             header = self._request({"kind": "status"}, "status")
         except EntryFailure:
             return {}
-        return {key: clip_text(header.get(key), 500) for key in ("subtask", "failure")}
+        names = header.get("numpy_removed_names")
+        names = [clip_text(n, 500) for n in names[:100] if isinstance(n, str)] if isinstance(names, list) else []
+        return dict({key: clip_text(header.get(key), 500) for key in ("subtask", "failure")}, numpy_removed_names=names)
 
     def close(self) -> None:
         try:

@@ -76,7 +76,26 @@ def summarize(episodes: list[dict]) -> dict:
         flags[k] = {f: sum(bool(e.get("eval_info", {}).get(f)) for e in v) / len(v) for f in keys}
     final = sum(per_split.values()) / len(per_split) if per_split else 0.0
     return {"final_score": final, "per_split": per_split, "episodes": counts, "errors": errors, "flags": flags,
-            "problems": problems(episodes)}
+            "problems": problems(episodes), "numpy_removed_names": numpy_removed_names(episodes)}
+
+
+def numpy_removed_names(episodes: list[dict]) -> dict:
+    """{"<env_id>/<split>": ["np.int at FILE:LINE", ...]}: the names numpy removed since 1.20 that the entry used
+    (answered with their 1.20 meaning), for the splits where it used any."""
+    out: dict = {}
+    for ep in episodes:
+        for use in ep.get("numpy_removed_names") or []:
+            uses = out.setdefault(f"{ep['env_id']}/{ep['split']}", [])
+            if use not in uses:
+                uses.append(use)
+    return {k: out[k] for k in sorted(out)}
+
+
+def numpy_names_markdown(summary: dict) -> str:
+    rows = summary.get("numpy_removed_names") or {}
+    if not rows:
+        return "- none"
+    return "\n".join(f"- {key}: " + "; ".join(f"`{use}`" for use in uses) for key, uses in rows.items())
 
 
 def leaderboard_columns(summary: dict) -> list[tuple[str, float | None]]:
