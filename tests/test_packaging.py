@@ -17,6 +17,7 @@ from tools import build_submission
 ROOT = Path(__file__).resolve().parents[1]
 
 DOCKERFILE = (ROOT / "Dockerfile").read_text()
+ENTRYPOINT_SCRIPT = (ROOT / "scripts" / "image_entrypoint.sh").read_text()
 SETUP_SH = ROOT / "scripts" / "setup.sh"
 REQUIREMENTS = ROOT / "requirements.txt"
 REQUIREMENTS_DEV = ROOT / "requirements-dev.txt"
@@ -53,7 +54,9 @@ def test_dockerfile_and_make_setup_share_one_install_path():
 
 
 def test_dockerfile_has_the_2021_entry_point_and_a_gpu_path():
-    assert 'ENTRYPOINT ["/kit/.venv/bin/python", "/kit/tools/evaluate_policy.py"]' in DOCKERFILE
+    assert 'ENTRYPOINT ["/kit/scripts/image_entrypoint.sh"]' in DOCKERFILE
+    # isolated: the entry's folder on PYTHONPATH is never imported by the process that scores
+    assert '/kit/.venv/bin/python -I /kit/tools/evaluate_policy.py "$@"' in ENTRYPOINT_SCRIPT
     assert "ARG RENDER=cpu" in DOCKERFILE and "nvidia_icd.json" in DOCKERFILE
     assert "COPY . ." in DOCKERFILE  # weights/ are baked in with the code
     ignored = (ROOT / ".dockerignore").read_text().split()
@@ -65,9 +68,11 @@ def instruction(name: str) -> str:
     return "\n".join(re.findall(rf"^{name} (?:.*\\\n)*.*$", DOCKERFILE, re.M))
 
 
-def test_image_runs_unprivileged_writes_to_out_and_stays_lean():
-    user = instruction("USER")
-    assert user and not re.search(r"\b(root|0)\b", user), user
+def test_image_drops_both_sides_writes_to_out_and_stays_lean():
+    # it starts as root only to give each side a uid of its own: the env side `evaluator`, the entry its own
+    assert not instruction("USER"), "the entry point drops both sides itself"
+    assert "useradd" in DOCKERFILE and "--uid \"$EVALUATOR_UID\"" in DOCKERFILE
+    assert "export MS2021_ENV_SIDE_USER=evaluator" in ENTRYPOINT_SCRIPT and "chmod go-w /out" in ENTRYPOINT_SCRIPT
     assert "VOLUME /out" in DOCKERFILE and instruction("WORKDIR").split()[-1] == "/out", "results land in the volume"
     assert "XDG_RUNTIME_DIR=" in instruction("ENV") and '-o evaluator -g evaluator "$XDG_RUNTIME_DIR"' in DOCKERFILE
     assert "ARG TORCH_INDEX_URL=https://download.pytorch.org/whl/cpu" in DOCKERFILE
