@@ -168,11 +168,17 @@ grep -q "own_submission entry: zero actions" "$WORK/out/mounted_entry_with_its_o
   && record "mounted entry's own submission imported" yes yes || record "mounted entry's own submission imported" no yes
 for entry in tests/entries/*/; do
   name="$(basename "$entry")"
-  [ "$name" = own_submission ] || [ "$name" = attacks ] && continue
+  [ "$name" = own_submission ] || [ "$name" = attacks ] || [ "$name" = numpy_1_20 ] && continue
   cp -r "$entry" "$WORK/entries/$name" && chmod -R a+rX "$WORK/entries/$name"
   evaluate "entry $name (20 steps)" 0.0000 /entry/user_solution.py -v "$WORK/entries/$name:/entry:ro" -e PYTHONPATH=/entry -- \
     --env OpenCabinetDrawer-v0 --split test --level-list 2000 --max-steps 20
 done
+# a 2021 entry that needs numpy 1.20's names (and swallows its errors): it scores as on numpy 1.20, and says so
+cp -r tests/entries/numpy_1_20 "$WORK/entries/numpy_1_20" && chmod -R a+rX "$WORK/entries/numpy_1_20"
+ALLOW_ERRORS=1 evaluate "entry numpy_1_20 (a full level)" 1.0000 /entry/user_solution.py \
+  -v "$WORK/entries/numpy_1_20:/entry:ro" -e PYTHONPATH=/entry -- --env OpenCabinetDrawer-v0 --split train --level-list 1000
+record "numpy 1.20 names it used, in error.log" \
+  "$(grep -c 'numpy removed since 1.20 (answered with their 1.20 meaning): np.int at' "$WORK/out/entry_numpy_1_20__a_full_level_/error.log" 2>/dev/null)" "1"
 mkdir -p "$WORK/entries/attacks"
 for entry in tests/entries/attacks/*/; do
   name="$(basename "$entry")"
