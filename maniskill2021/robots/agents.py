@@ -21,15 +21,23 @@ GRIPPER_PATCH_RADIUS = 0.1
 # Collision group 2 bit shared with the ground so the 1.6 m body box hanging below the lift never touches it.
 BODY_GROUND_IGNORE_BIT = 30
 UID_PREFIX = {1: "mobile_panda_single_arm_2021", 2: "mobile_panda_dual_arm_2021"}
+# How the arm is weighed and held up (docs/spec_2021.md §2.1, §2.3):
+#   "2021": link masses derived from the collision meshes at density 1000, gravity on, and every joint's force set to
+#           the passive force (gravity + Coriolis/centrifugal) before each physics step, as the 2021 env did;
+#   "mani_skill3": mani-skill 3.0.1's datasheet inertials with gravity switched off on every robot link (its
+#           stand-in for passive-force balancing), what the kit used before the 2021 arm.
+ARM_DYNAMICS = ("2021", "mani_skill3")
+DEFAULT_ARM_DYNAMICS = "2021"
 
 
 class MobilePanda2021(BaseAgent):
     n_arms = 1
     simplified_visuals = True
+    arm_dynamics = DEFAULT_ARM_DYNAMICS
     fix_root_link = True
 
     def __init__(self, *args, **kwargs):
-        self.urdf_path = str(patched_urdf(self.n_arms, self.simplified_visuals))
+        self.urdf_path = str(patched_urdf(self.n_arms, self.simplified_visuals, inertials=self.arm_dynamics))
         finger_links = [f"{s}_panda_{f}finger" for s in ARM_SIDES[: self.n_arms] for f in ("left", "right")]
         self.urdf_config = dict(
             _materials=dict(gripper=dict(static_friction=GRIPPER_FRICTION, dynamic_friction=GRIPPER_FRICTION, restitution=0.0)),
@@ -56,6 +64,15 @@ class MobilePanda2021(BaseAgent):
             g = shape.get_collision_groups()
             g[2] |= 1 << BODY_GROUND_IGNORE_BIT
             shape.set_collision_groups(g)
+        self.passive_force_compensation = self.arm_dynamics == "2021"
+        if self.passive_force_compensation:  # ManiSkill switched gravity off when it set the control mode
+            for link in self.px.links:
+                link.disable_gravity = False
+
+    def before_simulation_step(self):
+        super().before_simulation_step()
+        if self.passive_force_compensation:
+            self.px.set_qf(self.px.compute_passive_force(gravity=True, coriolis_and_centrifugal=True))
 
     def initial_qpos(self, base_xy, base_yaw: float, height: float) -> np.ndarray:
         """Full qpos in SAPIEN active-joint order for a 2021 start pose."""
@@ -111,11 +128,13 @@ def _rotate(q_wxyz: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 @lru_cache(maxsize=None)
-def agent_class(n_arms: int, simplified_visuals: bool = True) -> type[MobilePanda2021]:
-    """The registered agent class for 1 or 2 arms, with simplified (default) or full visual meshes."""
+def agent_class(n_arms: int, simplified_visuals: bool = True, arm_dynamics: str = DEFAULT_ARM_DYNAMICS) -> type[MobilePanda2021]:
+    """The registered agent class for 1 or 2 arms, simplified (default) or full visual meshes, and an arm dynamics."""
     if n_arms not in UID_PREFIX:
         raise ValueError(f"n_arms must be 1 or 2, got {n_arms}")
-    uid = UID_PREFIX[n_arms] + ("" if simplified_visuals else "_full_visuals")
-    cls = type(f"MobilePanda2021_{n_arms}arm{'' if simplified_visuals else '_full'}", (MobilePanda2021,),
-               dict(uid=uid, n_arms=n_arms, simplified_visuals=simplified_visuals))
+    if arm_dynamics not in ARM_DYNAMICS:
+        raise ValueError(f"arm_dynamics must be one of {ARM_DYNAMICS}, got {arm_dynamics!r}")
+    suffix = ("" if simplified_visuals else "_full_visuals") + ("" if arm_dynamics == DEFAULT_ARM_DYNAMICS else f"_{arm_dynamics}_arm")
+    cls = type(f"MobilePanda2021_{n_arms}arm{suffix}", (MobilePanda2021,),
+               dict(uid=UID_PREFIX[n_arms] + suffix, n_arms=n_arms, simplified_visuals=simplified_visuals, arm_dynamics=arm_dynamics))
     return register_agent()(cls)

@@ -24,6 +24,15 @@ TORSO_MESH_DIR = "sciurus17_description"
 TORSO_FACE_FRACTION = 0.015
 PATCH_VERSION = 3  # bump when the patching rules change so stale cache entries are not reused
 
+# "2021": the Panda links carry no <inertial>, so SAPIEN derives mass and inertia from their collision shapes at
+# density 1000 and link8 weighs 0.1 kg, as in the 2021 URDF (docs/spec_2021.md §2.1); "mani_skill3": the datasheet
+# inertials of mani-skill 3.0.1's URDF, unchanged.
+ARM_INERTIALS = ("2021", "mani_skill3")
+MESH_DERIVED_LINKS = re.compile(r'(<link name="(?:right|left)_panda_(?:link[1-7]|hand|leftfinger|rightfinger)">)(.*?)(</link>)', re.S)
+EMPTY_LINK8 = re.compile(r'<link name="((?:right|left)_panda_link8)"\s*/>')
+LINK8_MASS_2021 = 0.1  # kg; its inertia is not recorded in the spec, so a small one (radius of gyration ~3 cm)
+LINK8_INERTIA_2021 = 1e-4
+
 
 def mani_skill_panda_dir() -> Path:
     import mani_skill
@@ -82,10 +91,24 @@ def _mesh_cache_dir(face_fraction: float | None) -> Path:
     return cache_root() / "robots" / f"v{PATCH_VERSION}" / tag
 
 
-def patched_urdf(n_arms: int, simplified_visuals: bool = True, face_fraction: float = DEFAULT_VISUAL_FACE_FRACTION) -> Path:
+def inertials_2021(urdf_text: str) -> str:
+    """The URDF with the Panda links' inertials as 2021 had them: none (mesh-derived), and 0.1 kg on link8."""
+    def strip(match: re.Match) -> str:
+        return match.group(1) + re.sub(r"\s*<inertial>.*?</inertial>", "", match.group(2), flags=re.S) + match.group(3)
+
+    i = LINK8_INERTIA_2021
+    link8 = (f'<link name="\\1"><inertial><mass value="{LINK8_MASS_2021}"/>'
+             f'<inertia ixx="{i}" ixy="0" ixz="0" iyy="{i}" iyz="0" izz="{i}"/></inertial></link>')
+    return EMPTY_LINK8.sub(link8, MESH_DERIVED_LINKS.sub(strip, urdf_text))
+
+
+def patched_urdf(n_arms: int, simplified_visuals: bool = True, face_fraction: float = DEFAULT_VISUAL_FACE_FRACTION,
+                 inertials: str = "2021") -> Path:
     """Return the path of a loadable URDF for the 1- or 2-arm mobile Panda, generating it on first use."""
     if n_arms not in ROBOT_URDFS:
         raise ValueError(f"n_arms must be 1 or 2, got {n_arms}")
+    if inertials not in ARM_INERTIALS:
+        raise ValueError(f"inertials must be one of {ARM_INERTIALS}, got {inertials!r}")
     src_dir = mani_skill_panda_dir()
     src = src_dir / ROBOT_URDFS[n_arms]
     if not src.exists():
@@ -94,7 +117,7 @@ def patched_urdf(n_arms: int, simplified_visuals: bool = True, face_fraction: fl
     out_dir = _mesh_cache_dir(fraction)
     text = src.read_text()
     digest = hashlib.sha256(text.encode()).hexdigest()[:12]
-    dst = out_dir / f"{src.stem}_{digest}.urdf"
+    dst = out_dir / f"{src.stem}_{digest}_{inertials}_inertials.urdf"
     if dst.exists():
         return dst
 
@@ -114,5 +137,7 @@ def patched_urdf(n_arms: int, simplified_visuals: bool = True, face_fraction: fl
         return f'filename="{mesh}"'
 
     patched = re.sub(r'filename="([^"]+)"', replace, text)
+    if inertials == "2021":
+        patched = inertials_2021(patched)
     _atomic_write(dst, patched.encode())
     return dst

@@ -19,7 +19,7 @@ from mani_skill.utils.structs.types import DefaultMaterialsConfig, SceneConfig, 
 from spec2021 import ENV_STEP_HZ, AgentLayout, task_masks
 
 from ..objects import SOURCES, ObjectModel, get_model, split_model_ids
-from ..robots import agent_class
+from ..robots import DEFAULT_ARM_DYNAMICS, agent_class
 from ..robots.agents import BODY_GROUND_IGNORE_BIT
 from . import geometry as geo
 from .pointcloud import CameraFrame, fuse_pointcloud, rgbd_from_frames
@@ -121,7 +121,7 @@ class BaseEnv2021(BaseEnv):
 
     def __init__(self, *args, split: str = "train", objects: str = "procedural", model_ids=None,
                  obs_mode: str = "pointcloud", simplified_robot_visuals: bool = True,
-                 reward_mode: str = "dense", **kwargs):
+                 arm_dynamics: str = DEFAULT_ARM_DYNAMICS, reward_mode: str = "dense", **kwargs):
         if obs_mode not in OBS_MODES:
             raise ValueError(f"obs_mode must be one of {OBS_MODES}, got {obs_mode!r}")
         if objects not in SOURCES:
@@ -140,7 +140,7 @@ class BaseEnv2021(BaseEnv):
         self.level: int | None = None
         # CUDA rendering where there is a CUDA device, else SAPIEN's CPU device (lavapipe), without a warning
         kwargs.setdefault("render_backend", "gpu" if torch.cuda.is_available() else "cpu")
-        super().__init__(*args, robot_uids=agent_class(self.N_ARMS, simplified_robot_visuals),
+        super().__init__(*args, robot_uids=agent_class(self.N_ARMS, simplified_robot_visuals, arm_dynamics),
                          obs_mode=MS3_OBS_MODE[obs_mode], reward_mode=reward_mode, sim_backend="physx_cpu", **kwargs)
 
     # ---- configuration -------------------------------------------------------------------------
