@@ -32,6 +32,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from tables import print_and_save  # noqa: E402
 
 from spec2021 import ENV_STEP_HZ, HEIGHT_SPEED, ActionLayout, task_spec  # noqa: E402
 
@@ -114,11 +117,7 @@ def main() -> int:
             cells += [describe(drift["end"]), describe(drift["max"])]
         lines.append(f"| {name} | {steps} | " + " | ".join(cells) + " |")
         print(lines[-1], flush=True)
-    table = "\n".join(lines) + "\n"
-    print("\n" + table)
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(table)
+    print_and_save(lines, args.out)
     return 0
 
 

@@ -24,6 +24,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from tables import print_and_save  # noqa: E402
 
 from spec2021 import ARM_JOINT_SPEED, BASE_LINEAR_SPEED, BASE_YAW_RATE, HEIGHT_SPEED, ActionLayout, task_spec  # noqa: E402
 
@@ -81,11 +84,7 @@ def main() -> int:
              "|---|" + "---|" * len(columns)]
     for name in names:
         lines.append(f"| {name} | " + " | ".join(f"{deficits[(name, e, d)]:.3f}" for e, d in columns) + " |")
-    table = "\n".join(lines) + "\n"
-    print("\n" + table)
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(table)
+    print_and_save(lines, args.out)
     return 0
 
 
