@@ -3,7 +3,7 @@ PY := .venv/bin/python
 SETUP_STAMP := .venv/.setup-done
 export XDG_RUNTIME_DIR ?= /tmp/xdg-runtime-$(shell id -u)
 
-.PHONY: setup eval test test-fast bench objects pictures clean-cache
+.PHONY: setup venv-2021 eval test test-fast bench objects pictures clean-cache
 
 $(SETUP_STAMP): requirements.txt requirements-dev.txt scripts/setup.sh pyproject.toml
 	bash scripts/setup.sh
@@ -12,6 +12,19 @@ $(SETUP_STAMP): requirements.txt requirements-dev.txt scripts/setup.sh pyproject
 setup:
 	bash scripts/setup.sh
 	touch $(SETUP_STAMP)
+
+# A 2021-style interpreter for 2021 entries (numpy 1.23.5 and the 2021 pins that install on Python 3.11):
+#   python tools/local_eval.py --solution-dir ENTRY --entry-python .venv-2021/bin/python
+VENV_2021 := .venv-2021
+VENV_2021_STAMP := $(VENV_2021)/.setup-done
+PYTHON ?= python3.11
+$(VENV_2021_STAMP): requirements-2021.txt
+	rm -rf $(VENV_2021)
+	$(PYTHON) -m venv $(VENV_2021)
+	$(VENV_2021)/bin/pip install -q --disable-pip-version-check -r requirements-2021.txt
+	touch $(VENV_2021_STAMP)
+
+venv-2021: $(VENV_2021_STAMP)
 
 objects: $(SETUP_STAMP)
 	$(PY) tools/make_objects.py
@@ -30,7 +43,7 @@ pictures: $(SETUP_STAMP)
 	done
 
 # Everything (CI): the linter, then every test, the closed-loop HRM score guards (marked slow) included.
-test: $(SETUP_STAMP)
+test: $(SETUP_STAMP) $(VENV_2021_STAMP)
 	@mkdir -p $(XDG_RUNTIME_DIR)
 	$(PY) -m ruff check .
 	$(PY) -m pytest -q tests

@@ -143,7 +143,7 @@ evaluate() {
   if [ -s "$out/error.log" ] && [ "${ALLOW_ERRORS:-0}" != 1 ]; then
     record "$label: error.log" "non-empty" "empty"; sed -n 1,20p "$out/error.log"
   fi
-  record "$label: files in /out" "$(cd "$out" && find . -mindepth 1 ! -name run.log ! -name error.log -printf '%P ' | sed 's/ $//')" "eval_results.csv"
+  record "$label: files in /out" "$(cd "$out" && find . -mindepth 1 ! -name run.log ! -name error.log ! -name entry_output.log -printf '%P ' | sed 's/ $//')" "eval_results.csv"
   record "$label: processes left" "$(sed -n 's/.*processes left after the evaluation: //p' "$out/run.log")" "0"
 }
 
@@ -164,7 +164,7 @@ ENTRY="$WORK/entries/own_submission"
 mkdir -p "$WORK/entries" && cp -r tests/entries/own_submission "$ENTRY" && chmod -R a+rX "$WORK/entries"
 evaluate "mounted entry with its own submission" 0.0000 /entry/user_solution.py \
   -v "$ENTRY:/entry:ro" -e PYTHONPATH=/entry -- --env OpenCabinetDrawer-v0 --split test --level-list 2000
-grep -q "own_submission entry: zero actions" "$WORK/out/mounted_entry_with_its_own_submission/run.log" \
+grep -q "own_submission entry: zero actions" "$WORK/out/mounted_entry_with_its_own_submission/entry_output.log" \
   && record "mounted entry's own submission imported" yes yes || record "mounted entry's own submission imported" no yes
 for entry in tests/entries/*/; do
   name="$(basename "$entry")"
@@ -179,6 +179,8 @@ ALLOW_ERRORS=1 evaluate "entry numpy_1_20 (a full level)" 1.0000 /entry/user_sol
   -v "$WORK/entries/numpy_1_20:/entry:ro" -e PYTHONPATH=/entry -- --env OpenCabinetDrawer-v0 --split train --level-list 1000
 record "numpy 1.20 names it used, in error.log" \
   "$(grep -c 'numpy removed since 1.20 (answered with their 1.20 meaning): np.int at' "$WORK/out/entry_numpy_1_20__a_full_level_/error.log" 2>/dev/null)" "1"
+record "what it printed, in entry_output.log" \
+  "$(grep -c '^numpy_1_20 entry playing OpenCabinetDrawer-v0' "$WORK/out/entry_numpy_1_20__a_full_level_/entry_output.log" 2>/dev/null)" "1"
 mkdir -p "$WORK/entries/attacks"
 for entry in tests/entries/attacks/*/; do
   name="$(basename "$entry")"

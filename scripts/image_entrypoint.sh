@@ -16,7 +16,7 @@ fi
 rc=$?
 if [ "$(id -u)" = 0 ]; then
   owner="$(stat -c %u:%g /out)"
-  for f in eval_results.csv error.log; do [ -f "$f" ] && chown "$owner" "$f"; done
+  for f in eval_results.csv error.log entry_output.log; do [ -f "$f" ] && chown "$owner" "$f"; done
 fi
 # nothing the entry started may outlive its run: count what is left besides this script
 left=0

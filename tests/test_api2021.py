@@ -140,6 +140,10 @@ def test_a_2021_entry_gets_numpy_1_20_names_in_its_own_process_only(tmp_path, mo
     assert episode["success"], episode  # as on numpy 1.20: the kit's policy behind it opens the drawer
     assert episode["numpy_removed_names"] == [f"np.int at {entry / 'user_solution.py'}:{line}"]
     assert f"`np.int at {entry / 'user_solution.py'}:{line}`" in (out / "results.md").read_text()
+    # what it printed, though it hides every error: its line, and its warning counted
+    assert "numpy_1_20 entry playing OpenCabinetDrawer-v0" in episode["entry_output"], episode["entry_output"]
+    assert episode["entry_warnings"] == 1 and episode["entry_output_lines"] >= 3
+    assert "| OpenCabinetDrawer-v0/train | 1 of 1 |" in (out / "results.md").read_text()
     assert not hasattr(np, "int"), "the evaluator's own process must not get the removed names"
     monkeypatch.setenv("PYTHONPATH", str(entry))
     result, errors = tmp_path / "eval_results.csv", tmp_path / "error.log"
@@ -149,6 +153,9 @@ def test_a_2021_entry_gets_numpy_1_20_names_in_its_own_process_only(tmp_path, mo
         header, row = list(csv.reader(f))
     assert row[header.index("success")] == "1.0000"
     assert "The entry used names numpy removed since 1.20 (answered with their 1.20 meaning): np.int at" in errors.read_text()
+    printed = (tmp_path / "entry_output.log").read_text()
+    assert "What the entry printed on OpenCabinetDrawer-v0 level 1000 (3 lines, 1 Python warnings):\nnumpy_1_20 entry " \
+        "playing OpenCabinetDrawer-v0" in printed, printed
 
 
 def test_numpy_1_20_names_mean_what_they_meant():
@@ -163,3 +170,49 @@ def test_numpy_1_20_names_mean_what_they_meant():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip().startswith("['np.int at <string>:4', 'np.float at <string>:4'")
+
+
+VENV_2021_PYTHON = ROOT / ".venv-2021" / "bin" / "python"
+
+
+def test_a_2021_entry_runs_on_the_interpreter_it_is_given(tmp_path, monkeypatch):
+    """`make venv-2021` (numpy 1.23.5) as the entry's interpreter: the entry's own numpy answers np.int, so the kit
+    has no removed name to record, and the entry plays as it did in 2021, through both command lines."""
+    from tools import evaluate_policy, local_eval
+
+    assert VENV_2021_PYTHON.exists(), "run `make venv-2021` (make test builds it)"
+    entry, out = ENTRIES / "numpy_1_20", tmp_path / "run"
+    assert local_eval.main(["--solution-dir", str(entry), "--entry-python", str(VENV_2021_PYTHON), "--tasks",
+                            "OpenCabinetDrawer-v0", "--splits", "train", "--episodes", "1", "--out", str(out)]) == 0
+    [episode] = scores_of_local_eval(out)
+    assert episode["success"], episode
+    assert "on numpy 1.23.5" in episode["entry_output"] and episode["numpy_removed_names"] == []
+    assert json.loads((out / "results.json").read_text())["config"]["entry_python"]["numpy"] == "1.23.5"
+    monkeypatch.setenv("PYTHONPATH", str(entry))
+    result, errors = tmp_path / "eval_results.csv", tmp_path / "error.log"
+    assert evaluate_policy.main(["--env", "OpenCabinetDrawer-v0", "--split", "train", "--level-list", "1000",
+                                 "--max-steps", "3", "--entry-python", str(VENV_2021_PYTHON),
+                                 "--result-path", str(result), "--error-path", str(errors)]) == 0
+    assert "playing OpenCabinetDrawer-v0 on numpy 1.23.5" in (tmp_path / "entry_output.log").read_text()
+
+
+@pytest.mark.parametrize("make_python, message", [
+    (lambda d: d / "missing", "no executable file there"),
+    (lambda d: _script(d / "fails", "echo 'No module named numpy' >&2; exit 1"),
+     "needs numpy and gymnasium: No module named numpy"),
+    (lambda d: _script(d / "silent", "exit 0"), "did not answer as a Python interpreter does"),
+])
+def test_an_unusable_entry_python_is_refused_before_any_episode(tmp_path, capsys, make_python, message):
+    from tools import local_eval
+
+    with pytest.raises(SystemExit) as exit_info:
+        local_eval.main(["--solution-dir", str(ENTRIES / "numpy_1_20"), "--entry-python", str(make_python(tmp_path)),
+                         "--out", str(tmp_path / "run")])
+    assert exit_info.value.code == 2 and message in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()
+
+
+def _script(path: Path, body: str) -> Path:
+    path.write_text(f"#!/bin/sh\n{body}\n")
+    path.chmod(0o755)
+    return path

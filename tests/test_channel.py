@@ -136,3 +136,25 @@ def test_an_oversized_message_is_refused():
         pytest.skip("this kernel's socket buffers cannot carry a message over the limit")
     with pytest.raises(EntryProtocolError, match="longer than"):
         receive(b)
+
+
+def test_entry_output_is_taken_per_episode_with_its_start_end_and_counts():
+    from maniskill2021.evaluation.remote_policy import OUTPUT_KEEP_BYTES, EntryOutput
+
+    read_end, write_end = os.pipe()
+    tap = EntryOutput(read_end)
+    os.write(write_end, b"hello\n/x/entry.py:3: UserWarning: careful\n  warnings.warn('careful')\npartial")
+    first = tap.take()
+    assert first["entry_output"].startswith("hello\n") and first["entry_output"].endswith("partial")
+    assert (first["entry_output_lines"], first["entry_warnings"]) == (4, 1)
+    assert tap.take() == {"entry_output": None, "entry_output_bytes": 0, "entry_output_lines": 0, "entry_warnings": 0}
+    big = b"a" * OUTPUT_KEEP_BYTES + b"b" * 100_000 + b"c" * OUTPUT_KEEP_BYTES  # more than a pipe holds: read as it comes
+    for start in range(0, len(big), 32768):
+        os.write(write_end, big[start:start + 32768])
+        tap.drain()
+    second = tap.take()
+    assert second["entry_output_bytes"] == len(big) and "[... 100000 bytes left out ...]" in second["entry_output"]
+    assert second["entry_output"].startswith("a" * OUTPUT_KEEP_BYTES) and second["entry_output"].endswith("c" * OUTPUT_KEEP_BYTES)
+    os.close(write_end)
+    tap.drain()  # every writer gone: the tap closes its end and stays usable
+    assert tap.fd is None and tap.take()["entry_output_bytes"] == 0

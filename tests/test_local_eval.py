@@ -98,6 +98,11 @@ def test_levels_and_bad_arguments():
         ("PushChair-v0", "train", 1000), ("PushChair-v0", "train", 1001), ("PushChair-v0", "test", 2000), ("PushChair-v0", "test", 2001)]
     with pytest.raises(SystemExit):
         local_eval.main(["--tasks", "OpenCabinetWindow-v0"])
+    # levels of their own for tuning, never the reserved ones
+    assert local_eval.plan_jobs(["PushChair-v0"], ["train", "test"], 1, level_offset=2000) == [
+        ("PushChair-v0", "train", 3000), ("PushChair-v0", "test", 4000)]
+    with pytest.raises(SystemExit):
+        local_eval.main(["--level-offset", "6990", "--episodes", "20", "--out", "unused"])
     assert evaluate_policy.parse_levels("100-103", None) == [100, 101, 102]
     assert evaluate_policy.parse_levels("100-103", "1,3,5") == [1, 3, 5]
     with pytest.raises(ValueError):

@@ -79,7 +79,7 @@ def test_image_drops_both_sides_writes_to_out_and_stays_lean():
     assert "TORCH_INDEX_URL" not in instruction("ENV"), "a build argument, not part of the run-time environment"
     assert "apt-get clean" in DOCKERFILE
     ignored = (ROOT / ".dockerignore").read_text().split()
-    for pattern in (".git", ".ci", ".pytest_cache", "**/*.pyc", "**/eval_results.csv", "**/error.log", "tests",
+    for pattern in (".git", ".ci", ".pytest_cache", "**/*.pyc", "**/eval_results.csv", "**/error.log", "**/entry_output.log", ".venv-2021", "tests",
                     "benchmarks", "requirements-dev.txt", "results", "demos"):
         assert pattern in ignored, pattern
 

@@ -8,7 +8,9 @@
 the 2021 header `env, <eval_info keys>` and one row of means (success rate and each flag at episode end).
 The episodes run in a watched worker: the env side, and the entry in a sandboxed process of its own, under time
 and memory limits (a crash or hang of the entry is an error of that level, and the next level runs);
-`--in-process` runs the entry here instead, unprotected, for debugging.
+`--in-process` runs the entry here instead, unprotected, for debugging. What the entry's process printed
+(stdout, stderr, warnings) is kept per level in entry_output.log beside the CSV (`--output-path`), and
+`--entry-python PATH` runs the entry on another interpreter (a 2021-style venv: `make venv-2021`).
 """
 from __future__ import annotations
 
@@ -53,16 +55,23 @@ def main(argv=None) -> int:
     p.add_argument("--split", default="test", choices=["train", "test"])
     p.add_argument("--result-path", type=Path, default=Path("./eval_results.csv"))
     p.add_argument("--error-path", type=Path, default=Path("./error.log"))
+    p.add_argument("--output-path", type=Path, default=None,
+                   help="where what the entry printed goes, per level, when it printed anything (default: "
+                        "entry_output.log beside --result-path)")
     p.add_argument("--max-steps", type=int, default=None, help="cap steps per episode (smoke tests)")
     p.add_argument("--in-process", action="store_true",
                    help="run the entry in this process, unprotected (no sandbox, no time limits, no memory cap: it "
                         "can change its own score), for debugging")
-    from maniskill2021.evaluation.supervisor import add_limit_arguments, limits_from_args, run_jobs
+    from maniskill2021.evaluation.supervisor import add_entry_arguments, add_limit_arguments, entry_python_from_args, limits_from_args, run_jobs
 
+    add_entry_arguments(p)
     add_limit_arguments(p)
     args = p.parse_args(argv)
+    if args.entry_python and args.in_process:
+        p.error("--entry-python runs the entry in its own process: not with --in-process")
     try:
         limits = None if args.in_process else limits_from_args(args)
+        entry_python = entry_python_from_args(args)
     except ValueError as err:
         p.error(str(err))
     if "-v0" not in args.env:
@@ -84,7 +93,8 @@ def main(argv=None) -> int:
     from tqdm import tqdm
 
     # the worker imports and constructs the entry (as UserPolicy(env_name)), then builds the env in its obs_mode
-    config = {"policy": "user_solution", "solution_dir": str(solution_dir), "max_steps": args.max_steps}
+    config = {"policy": "user_solution", "solution_dir": str(solution_dir), "max_steps": args.max_steps,
+              "entry_python": entry_python}
     jobs = [(args.env, args.split, level) for level in levels]
     results = sorted(tqdm(run_jobs(jobs, config, limits), total=len(jobs), desc=args.env), key=lambda r: r["level"])
     if all(r.get("error_stage") in ("boot", "setup") for r in results):  # no level got past the import
@@ -109,6 +119,12 @@ def main(argv=None) -> int:
     if used:  # answered with their numpy 1.20 meaning; said, since an entry may hide what failed without them
         errors.append("The entry used names numpy removed since 1.20 (answered with their 1.20 meaning): "
                       + "; ".join(used))
+    printed = [f"What the entry printed on {args.env} level {r['level']} ({r.get('entry_output_lines', 0)} lines, "
+               f"{r.get('entry_warnings', 0)} Python warnings):\n{r['entry_output'].rstrip()}\n"
+               for r in results if r.get("entry_output")]
+    if printed:  # an entry that hides its errors may still have said something
+        output_path = args.output_path or args.result_path.parent / "entry_output.log"
+        output_path.write_text("\n".join(printed))
     if errors:
         args.error_path.write_text("\n".join(errors))
     width = max([len(k) for k in keys] + [3])

@@ -30,8 +30,8 @@ from dataclasses import asdict
 from pathlib import Path
 
 from maniskill2021.evaluation import POLICY_KINDS, levels_for, summarize
-from maniskill2021.evaluation.report import markdown_table, numpy_names_markdown, problems_markdown, problems_text, text_table
-from maniskill2021.evaluation.supervisor import add_limit_arguments, limits_from_args, run_jobs
+from maniskill2021.evaluation.report import entry_output_markdown, markdown_table, numpy_names_markdown, problems_markdown, problems_text, text_table
+from maniskill2021.evaluation.supervisor import add_entry_arguments, add_limit_arguments, entry_python_from_args, limits_from_args, run_jobs
 from maniskill2021.objects import SOURCES, splits_version
 from spec2021 import leaderboard_order
 
@@ -45,8 +45,8 @@ def episode_key(env_id: str, split: str, level: int) -> str:
     return f"{env_id}/{split}/{level}"
 
 
-def plan_jobs(tasks, splits, episodes: int) -> list[tuple[str, str, int]]:
-    return [(t, s, lv) for t in tasks for s in splits for lv in levels_for(s, episodes)]
+def plan_jobs(tasks, splits, episodes: int, level_offset: int = 0) -> list[tuple[str, str, int]]:
+    return [(t, s, lv) for t in tasks for s in splits for lv in levels_for(s, episodes, level_offset)]
 
 
 def load_done(path: Path) -> dict[str, dict]:
@@ -90,10 +90,12 @@ def write_reports(out: Path, episodes: list[dict], config: dict) -> dict:
             failures[f"{ep['env_id']}/{ep['split']}"][reason] += 1
     version = f" (splits version {config['splits_version']})" if config.get("splits_version") else ""
     lines = [f"# Local evaluation: policy `{config['policy']}`", "", markdown_table(summary), "",
-             f"Episodes per split: {sorted(set(summary['episodes'].values()))}; levels train 1000+i, test 2000+i; "
+             f"Episodes per split: {sorted(set(summary['episodes'].values()))}; levels train {1000 + config.get('level_offset', 0)}+i, "
+             f"test {2000 + config.get('level_offset', 0)}+i; "
              f"objects: {config['objects']}{version}.", "", "## Errors, crashes and timeouts", "", problems_markdown(summary),
              "", "## Names numpy removed since 1.20 that the entry used (answered with their 1.20 meaning)", "",
-             numpy_names_markdown(summary), "", "## Failures", ""]
+             numpy_names_markdown(summary), "", "## What the entry printed (stdout, stderr, warnings)", "",
+             entry_output_markdown(summary), "", "## Failures", ""]
     for key, reasons in sorted(failures.items()):
         lines.append(f"- {key}: " + "; ".join(f"{r} ({n})" for r, n in sorted(reasons.items(), key=lambda x: -x[1])))
     if not failures:
@@ -128,6 +130,9 @@ def main(argv=None) -> int:
     p.add_argument("--objects", default="procedural", choices=SOURCES,
                    help="object source: procedural (the default splits version), procedural-v1, procedural-v2, partnet")
     p.add_argument("--max-steps", type=int, default=None, help="cap steps per episode (smoke tests)")
+    p.add_argument("--level-offset", type=int, default=0,
+                   help="run levels train 1000+K+i, test 2000+K+i instead: levels of their own for tuning and "
+                        "validation, so that the evaluator's levels stay a held-out measure")
     p.add_argument("--workers", type=int, default=1,
                    help="watched worker processes; 0 = run the entry in this process, unprotected (no sandbox, "
                         "no limits: it can change its own score, and a crash or hang ends or stalls the run), for "
@@ -139,14 +144,19 @@ def main(argv=None) -> int:
     p.add_argument("--allow-errors", action="store_true",
                    help="exit 0 even when episodes errored, crashed or timed out (default: exit 1)")
     p.add_argument("--out", type=Path, default=Path("results/eval"))
+    add_entry_arguments(p)
     add_limit_arguments(p)
     args = p.parse_args(argv)
     if args.solution_dir is not None:
         args.policy = "user_solution"
+        args.solution_dir = args.solution_dir.resolve()  # the entry's process starts in a folder of its own
     if args.workers < 0 or (args.ray and args.workers == 0):
         p.error(f"--workers must be >= 1 with --ray and >= 0 otherwise, got {args.workers}")
+    if args.entry_python and (args.workers == 0 or args.policy != "user_solution"):
+        p.error("--entry-python runs an entry (--solution-dir) in its own process: not with --workers 0 or --policy")
     try:
         limits = limits_from_args(args)
+        entry_python = entry_python_from_args(args)
     except ValueError as err:
         p.error(str(err))
 
@@ -160,10 +170,14 @@ def main(argv=None) -> int:
     done = load_done(log_path) if args.resume else {}
     if not args.resume and log_path.exists():
         log_path.unlink()
-    jobs = plan_jobs(args.tasks, args.splits, args.episodes)
+    try:
+        jobs = plan_jobs(args.tasks, args.splits, args.episodes, args.level_offset)
+    except ValueError as err:
+        p.error(str(err))
     todo = [j for j in jobs if episode_key(*j) not in done]
     config = {"policy": args.policy, "solution_dir": str(args.solution_dir) if args.solution_dir else None,
-              "episodes": args.episodes, "objects": args.objects,
+              "episodes": args.episodes, "objects": args.objects, "level_offset": args.level_offset,
+              "entry_python": entry_python,
               "splits_version": splits_version(args.objects), "max_steps": args.max_steps, "video": args.video,
               "out": str(args.out), "tasks": args.tasks, "splits": args.splits, "workers": args.workers,
               "limits": asdict(limits) if args.workers else None}

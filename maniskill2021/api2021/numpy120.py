@@ -57,13 +57,17 @@ def install() -> None:
         return
 
     def __getattr__(name: str):
-        if name in _MEANINGS:
-            if name not in _uses:
-                _uses[name] = _caller()
-            return _MEANINGS[name](np)
-        if original is None:
+        if original is not None:  # numpy's own answer first: an older numpy still has some of these names
+            try:
+                return original(name)
+            except AttributeError:
+                if name not in _MEANINGS:
+                    raise
+        elif name not in _MEANINGS:
             raise AttributeError(f"module 'numpy' has no attribute {name!r}")
-        return original(name)
+        if name not in _uses:
+            _uses[name] = _caller()
+        return _MEANINGS[name](np)
 
     __getattr__._answers_removed_names = True
     np.__getattr__ = __getattr__

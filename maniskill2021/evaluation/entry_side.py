@@ -45,6 +45,14 @@ def policy_status(policy) -> dict:
     return dict(fields, numpy_removed_names=[clip_text(use, 500) for use in numpy120.uses()])
 
 
+def flush_output() -> None:
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:  # an entry may have replaced or closed them
+            pass
+
+
 class EntryServer:
     def __init__(self, sock: socket.socket):
         self.sock = sock
@@ -95,6 +103,7 @@ class EntryServer:
             if answer is None:
                 continue
             header_out, payload = answer if isinstance(answer, tuple) else (answer, b"")
+            flush_output()  # what the entry printed before it answered belongs to this request's episode
             try:
                 send(self.sock, header_out, payload)
             except PeerGone:
@@ -107,9 +116,5 @@ def main(sock_fd: int, trace_fd: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the evaluator decides when the entry ends
     sock = socket.socket(fileno=sock_fd)
     EntryServer(sock).serve()
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.flush()
-        except Exception:
-            pass
+    flush_output()
     os._exit(0)  # no interpreter teardown: nothing of the entry needs saving

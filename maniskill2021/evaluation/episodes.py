@@ -31,6 +31,11 @@ class EpisodeResult:
     traceback: Optional[str] = None
     final_agent_sha1: Optional[str] = None  # fingerprint of the last agent vector: backends must agree on it
     numpy_removed_names: list = field(default_factory=list)  # "np.int at FILE:LINE": numpy 1.20 names a 2021 entry used
+    # what the entry's process printed (stdout and stderr) during the episode: its start and end, and how much
+    entry_output: Optional[str] = None
+    entry_output_bytes: int = 0
+    entry_output_lines: int = 0
+    entry_warnings: int = 0  # Python warnings among those lines
 
     def to_json(self) -> dict:
         return asdict(self)
@@ -95,6 +100,9 @@ def run_episode(env, policy, env_id: str, split: str, level: int, max_steps: Opt
         # a policy may note a suspected problem that the episode then recovers from: only failures explain
         result.failure = None if result.success else status.get("failure")
         result.numpy_removed_names = list(status.get("numpy_removed_names") or [])
+        result.entry_output = status.get("entry_output")
+        for key in ("entry_output_bytes", "entry_output_lines", "entry_warnings"):
+            setattr(result, key, int(status.get(key) or 0))
     result.seconds = time.perf_counter() - start
     if decide:
         result.decision_ms_median = float(np.median(decide))

@@ -10,6 +10,7 @@ message there (the supervisor gave up on this entry) ends the wait at once.
 from __future__ import annotations
 
 import os
+import re
 import socket
 from multiprocessing.connection import wait
 from typing import Callable, Optional
@@ -19,6 +20,74 @@ from spec2021 import action_layout
 from .channel import EntryProtocolError, ObservationBuffer, PeerGone, clip_text, observation_layout, parse_action, receive, send, write_observation
 
 OBS_MODES = ("pointcloud", "rgbd", "state")
+OUTPUT_KEEP_BYTES = 4096  # of what an entry prints in an episode, the record keeps this much of its start and of its end
+WARNING_LINE = re.compile(rb"^.*:\d+: \w*Warning: ")  # how Python's warnings module prints one
+
+
+class EntryOutput:
+    """What the entry's process writes to its stdout and stderr (one pipe), read by the env side as it comes and
+    taken per episode: the start and the end of it, and how many bytes, lines and Python warnings it held.
+
+    The env side drains the pipe while it waits for an answer (RemotePolicy._answer), so an entry that prints a lot
+    never blocks on a full pipe, and whatever it printed before answering belongs to the episode being played."""
+
+    def __init__(self, fd: Optional[int]):
+        self.fd = fd
+        if fd is not None:
+            os.set_blocking(fd, False)
+        self._clear()
+
+    def _clear(self) -> None:
+        self.head, self.tail = bytearray(), bytearray()
+        self.bytes = self.lines = self.warnings = 0
+        self._partial = b""
+
+    def drain(self) -> None:
+        """Read what is there now, without waiting."""
+        while self.fd is not None:
+            try:
+                chunk = os.read(self.fd, 65536)
+            except BlockingIOError:
+                return
+            except OSError:
+                chunk = b""
+            if not chunk:  # every writer has closed it: the entry's process is gone
+                os.close(self.fd)
+                self.fd = None
+                return
+            self._add(chunk)
+
+    def _add(self, chunk: bytes) -> None:
+        self.bytes += len(chunk)
+        room = OUTPUT_KEEP_BYTES - len(self.head)
+        if room > 0:
+            self.head += chunk[:room]
+        self.tail = (self.tail + chunk[room if room > 0 else 0:])[-OUTPUT_KEEP_BYTES:]
+        lines = (self._partial + chunk).split(b"\n")
+        self._partial = lines.pop()[-1000:]
+        self._count(lines)
+
+    def _count(self, lines: list) -> None:
+        self.lines += len(lines)
+        self.warnings += sum(1 for line in lines if WARNING_LINE.match(line))
+
+    def take(self) -> dict:
+        """The episode's output so far (then cleared): text, bytes, lines, warnings."""
+        self.drain()
+        if self._partial:
+            self._count([self._partial])
+        left_out = self.bytes - len(self.head) - len(self.tail)  # the tail holds only bytes after the head
+        marker = f"\n[... {left_out} bytes left out ...]\n".encode() if left_out > 0 else b""
+        text = bytes(self.head + marker + self.tail).decode("utf-8", "replace")
+        taken = {"entry_output": text or None, "entry_output_bytes": self.bytes, "entry_output_lines": self.lines,
+                 "entry_warnings": self.warnings}
+        self._clear()
+        return taken
+
+    def close(self) -> None:
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
 
 
 class EntryFailure(Exception):
@@ -30,8 +99,10 @@ class EntryFailure(Exception):
 
 
 class RemotePolicy:
-    def __init__(self, sock: socket.socket, interrupt=None, on_stage: Optional[Callable[[str], None]] = None):
+    def __init__(self, sock: socket.socket, interrupt=None, on_stage: Optional[Callable[[str], None]] = None,
+                 output_fd: Optional[int] = None):
         self.sock = sock
+        self.output = EntryOutput(output_fd)
         self.interrupt = interrupt  # a connection whose readiness means: stop waiting for the entry
         self.on_stage = on_stage or (lambda stage: None)
         self.buffer = ObservationBuffer()
@@ -83,15 +154,17 @@ class RemotePolicy:
 
     @property
     def status(self) -> dict:
-        if not self.usable:
-            return {}
-        try:
-            header = self._request({"kind": "status"}, "status")
-        except EntryFailure:
-            return {}
+        """The entry's own status, and what it printed since the last status (also when its process is gone)."""
+        header = {}
+        if self.usable:
+            try:
+                header = self._request({"kind": "status"}, "status")
+            except EntryFailure:
+                pass
         names = header.get("numpy_removed_names")
         names = [clip_text(n, 500) for n in names[:100] if isinstance(n, str)] if isinstance(names, list) else []
-        return dict({key: clip_text(header.get(key), 500) for key in ("subtask", "failure")}, numpy_removed_names=names)
+        fields = {key: clip_text(header.get(key), 500) for key in ("subtask", "failure")} if header else {}
+        return dict(fields, numpy_removed_names=names, **self.output.take())
 
     def close(self) -> None:
         try:
@@ -101,6 +174,7 @@ class RemotePolicy:
             pass
         self.sock.close()
         self.buffer.close()
+        self.output.close()
 
     # ---- plumbing ----
 
@@ -124,8 +198,14 @@ class RemotePolicy:
             raise EntryFailure("entry died", "crash") from None
 
     def _answer(self, expect: str) -> tuple[dict, bytes]:
-        waiting_on = [self.sock] + ([self.interrupt] if self.interrupt is not None else [])
-        ready = wait(waiting_on)
+        while True:
+            waiting_on = [self.sock] + ([self.interrupt] if self.interrupt is not None else []) + \
+                ([self.output.fd] if self.output.fd is not None else [])
+            ready = wait(waiting_on)
+            if self.output.fd is not None and self.output.fd in ready:
+                self.output.drain()
+            if self.sock in ready or (self.interrupt is not None and self.interrupt in ready):
+                break
         if self.sock not in ready:
             self.lost = True  # the supervisor has ended (or is ending) the entry's process
             raise EntryFailure("entry stopped by the evaluator", "timeout")

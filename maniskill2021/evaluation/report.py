@@ -76,7 +76,30 @@ def summarize(episodes: list[dict]) -> dict:
         flags[k] = {f: sum(bool(e.get("eval_info", {}).get(f)) for e in v) / len(v) for f in keys}
     final = sum(per_split.values()) / len(per_split) if per_split else 0.0
     return {"final_score": final, "per_split": per_split, "episodes": counts, "errors": errors, "flags": flags,
-            "problems": problems(episodes), "numpy_removed_names": numpy_removed_names(episodes)}
+            "problems": problems(episodes), "numpy_removed_names": numpy_removed_names(episodes),
+            "entry_output": entry_output_counts(groups)}
+
+
+def entry_output_counts(groups: dict) -> dict:
+    """{"<env_id>/<split>": {episodes, lines, warnings}}: in how many episodes the entry printed anything, and how
+    many lines and Python warnings in all (only the splits where it printed)."""
+    out = {}
+    for key, eps in groups.items():
+        printed = [e for e in eps if e.get("entry_output_bytes")]
+        if printed:
+            out[key] = {"episodes": len(printed), "of": len(eps), "lines": sum(e.get("entry_output_lines", 0) for e in printed),
+                        "warnings": sum(e.get("entry_warnings", 0) for e in printed)}
+    return out
+
+
+def entry_output_markdown(summary: dict) -> str:
+    rows = summary.get("entry_output") or {}
+    if not rows:
+        return "- nothing: the entry printed nothing in any episode"
+    lines = ["| split | episodes that printed | lines | Python warnings |", "|---|---|---|---|"]
+    for key, c in rows.items():
+        lines.append(f"| {key} | {c['episodes']} of {c['of']} | {c['lines']} | {c['warnings']} |")
+    return "\n".join(lines + ["", "Each episode's output (its first and last 4 KiB) is in episodes.jsonl, `entry_output`."])
 
 
 def numpy_removed_names(episodes: list[dict]) -> dict:

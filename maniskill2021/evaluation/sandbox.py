@@ -174,10 +174,11 @@ class EntryProcess:
     """One sandboxed entry process as the supervisor holds it: its launcher, its uid, its private home.
 
     `argv` and `env` start the entry's interpreter; `keep_fds` are the descriptors it inherits (its socket, its
-    trace file). `needed_paths` must stay reachable for its uid; `read_only_paths` are bound read-only for it."""
+    trace file); `output_fd`, where given, becomes its stdout and stderr. `needed_paths` must stay reachable for
+    its uid; `read_only_paths` are bound read-only for it."""
 
     def __init__(self, argv: list, env: dict, keep_fds: tuple, memory_gb: float, needed_paths: list,
-                 read_only_paths: list, own_copies: dict = None, namespaces: bool = True):
+                 read_only_paths: list, own_copies: dict = None, namespaces: bool = True, output_fd: int = None):
         import subprocess
         import tempfile
 
@@ -210,7 +211,8 @@ class EntryProcess:
                   "read_only_paths": sorted({os.path.realpath(p) for p in read_only_paths if os.path.exists(p)})}
         try:
             self.proc = subprocess.Popen([sys.executable, "-I", "-S", os.path.abspath(__file__), json.dumps(config)],
-                                         pass_fds=(*keep_fds, status_write), stdin=subprocess.DEVNULL)
+                                         pass_fds=(*keep_fds, status_write), stdin=subprocess.DEVNULL,
+                                         stdout=output_fd, stderr=output_fd)
         finally:
             os.close(status_write)
         self.measures = _read_status(status_read)

@@ -27,6 +27,7 @@ an entry that allocates without bound gets a MemoryError, which ends its episode
 """
 from __future__ import annotations
 
+import json
 import os
 import pickle
 import signal
@@ -86,6 +87,48 @@ def add_limit_arguments(parser) -> None:
                             "(default %(default)s)")
 
 
+def add_entry_arguments(parser) -> None:
+    parser.add_argument("--entry-python", default=None, metavar="PATH",
+                        help="the interpreter the entry's process runs on (e.g. .venv-2021/bin/python, built by "
+                             "`make venv-2021` with numpy 1.23.5 and the 2021 pins that install on Python 3.11); it "
+                             "needs numpy and gymnasium for the kit's side of that process (default: this one)")
+
+
+ENTRY_PYTHON_PROBE = ("import json, sys; import numpy, gymnasium; print(json.dumps({'version': sys.version.split()[0], "
+                      "'numpy': numpy.__version__, 'prefix': sys.prefix, 'base_prefix': sys.base_prefix, "
+                      "'path': [p for p in sys.path if p]}))")
+
+
+def describe_entry_python(path: str) -> dict:
+    """The interpreter at `path`, checked by running it: its version, numpy, prefixes and import path (which the
+    entry's uid must reach). ValueError, naming what is missing, when it cannot run the entry's side."""
+    executable = os.path.abspath(path)  # not resolved: a venv's python finds its site-packages through its own path
+    if not os.path.isfile(executable) or not os.access(executable, os.X_OK):
+        raise ValueError(f"--entry-python {path}: no executable file there")
+    try:
+        proc = subprocess.run([executable, "-I", "-c", ENTRY_PYTHON_PROBE], capture_output=True, text=True, timeout=120)
+    except (OSError, subprocess.TimeoutExpired) as err:
+        raise ValueError(f"--entry-python {path}: it does not run ({err})") from None
+    last = (proc.stderr.strip().splitlines() or ["no message"])[-1]
+    if proc.returncode != 0:
+        raise ValueError(f"--entry-python {path}: it cannot run the kit's side of the entry's process, which needs "
+                         f"numpy and gymnasium: {last}")
+    try:
+        info = json.loads(proc.stdout.strip().splitlines()[-1])
+    except (IndexError, json.JSONDecodeError):
+        raise ValueError(f"--entry-python {path}: it did not answer as a Python interpreter does") from None
+    return dict(info, executable=executable)
+
+
+def entry_python_from_args(args) -> Optional[dict]:
+    if not getattr(args, "entry_python", None):
+        return None
+    info = describe_entry_python(args.entry_python)
+    print(f"entry interpreter: {info['executable']} (Python {info['version']}, numpy {info['numpy']})",
+          file=sys.stderr, flush=True)
+    return info
+
+
 def limits_from_args(args) -> Limits:
     return Limits(decision_s=args.decision_limit, episode_s=args.episode_limit, setup_s=args.setup_limit,
                   memory_gb=args.memory_limit_gb)
@@ -141,6 +184,10 @@ def entry_paths(config: dict) -> tuple[list[str], list[str]]:
     caches = [str(cache_root()), os.environ.get("MS_ASSET_DIR") or os.path.expanduser("~/.maniskill")]
     needed = [os.path.realpath(sys.executable), sys.base_prefix, sys.prefix, str(REPO_ROOT), *caches]
     needed += [p for p in sys.path if p and os.path.isdir(p)]
+    python = config.get("entry_python")
+    if python:
+        needed += [python["executable"], os.path.realpath(python["executable"]), python["prefix"], python["base_prefix"]]
+        needed += [p for p in python["path"] if os.path.isdir(p)]
     if config.get("solution_dir"):
         needed.append(str(config["solution_dir"]))
     read_only = [str(REPO_ROOT), *caches] + ([str(config["out"])] if config.get("out") else [])
@@ -171,6 +218,7 @@ def entry_environment() -> dict:
     from ..cache import cache_root
 
     env["MS2021_CACHE"] = str(cache_root())  # replaced by its own copy (entry_cache_copies) where it can have one
+    env["PYTHONUNBUFFERED"] = "1"  # what it prints reaches the pipe at once, so it is counted in the right episode
     env.setdefault("MS_ASSET_DIR", os.path.expanduser("~/.maniskill/data"))
     return env
 
@@ -221,21 +269,26 @@ class _Worker:
     def start_entry(self) -> None:
         """A fresh entry process, its socket handed to the env side."""
         env_end, entry_end = socket_pair()
+        output_read, output_write = os.pipe()  # the entry's stdout and stderr, read by the env side per episode
         self.entry_trace = tempfile.TemporaryFile()
         needed, read_only = entry_paths(self.settings["config"])
         try:
-            self.entry = EntryProcess([sys.executable, "-c", ENTRY_COMMAND, str(entry_end.fileno()),
+            python = (self.settings["config"].get("entry_python") or {}).get("executable") or sys.executable
+            self.entry = EntryProcess([python, "-c", ENTRY_COMMAND, str(entry_end.fileno()),
                                        str(self.entry_trace.fileno())], entry_environment(),
                                       (entry_end.fileno(), self.entry_trace.fileno()), self.settings["memory_gb"],
-                                      needed, read_only, own_copies=entry_cache_copies())
+                                      needed, read_only, own_copies=entry_cache_copies(), output_fd=output_write)
             self.entry.describe_once()
             self._send(("entry",))
             send_handle(self.conn, env_end.fileno(), self.proc.pid)
+            send_handle(self.conn, output_read, self.proc.pid)
         except OSError:
             pass  # the env side is gone: the watch loop buries it
         finally:
             env_end.close()
             entry_end.close()
+            os.close(output_read)
+            os.close(output_write)
 
     def stop_entry(self) -> Optional[int]:
         if self.entry is None:
@@ -560,8 +613,9 @@ def worker_main(fd: int, parent_pid: int) -> None:
         if message[0] == "entry":
             if link is not None:
                 link.close()
-            link = RemotePolicy(socket.socket(fileno=recv_handle(conn)), interrupt=conn,
-                                on_stage=lambda stage: conn.send(("stage", stage, 0, None)))
+            sock = socket.socket(fileno=recv_handle(conn))
+            link = RemotePolicy(sock, interrupt=conn, on_stage=lambda stage: conn.send(("stage", stage, 0, None)),
+                                output_fd=recv_handle(conn))
             runner.use_policy_loader(link.load)
             continue
         if message[0] != "job":

@@ -1,6 +1,9 @@
 """A 2021 entry written against numpy 1.20: the kit's own policy, with a step counter kept via `np.int` and every
 exception swallowed (as some 2021 entries did). On numpy 1.20 it acts like the kit's policy; on numpy 2 without the
-1.20 names it returns zero actions from the first step on, silently."""
+1.20 names it returns zero actions from the first step on, silently. It says which task it plays, and warns once
+per episode, so that what it prints can be looked for in the results."""
+import warnings
+
 import numpy as np
 
 from submission import UserPolicy as KitPolicy
@@ -11,10 +14,12 @@ class UserPolicy:
         self.kit = KitPolicy(env_name)
         self.obs_mode = self.kit.obs_mode
         self.dim = 22 if env_name in ("PushChair-v0", "MoveBucket-v0") else 13
+        print(f"numpy_1_20 entry playing {env_name} on numpy {np.__version__}")
 
     def reset(self):
         self.kit.reset()
         self.steps = 0
+        warnings.warn("numpy_1_20 entry: a new episode", stacklevel=1)
 
     def act(self, obs):
         try:
