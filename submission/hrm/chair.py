@@ -328,6 +328,11 @@ class Push(SubTask):
     def __init__(self, max_steps: int = 150):
         super().__init__("Push")
         self.max_steps = max_steps
+        self._start_lift = None
+
+    def reset(self):
+        super().reset()
+        self._start_lift = None
 
     def act(self, ctx):
         est = perceive(ctx, may_skip=self.steps > TUNING.push_skip_after, moves_with_base=True)
@@ -355,7 +360,11 @@ class Push(SubTask):
         cx, cy = float(rel[0]), float(rel[1])
         action = ctx.zeros(TUNING.fingers)
         arm_action(ctx, action)
-        lift_action(ctx, push_lift(est.seat_z), action)
+        # the hands never rise above the height the push began at: a chair that starts to tip lifts its seat
+        # estimate, and hands that followed it up would tip it further
+        if self._start_lift is None:
+            self._start_lift = push_lift(est.seat_z)
+        lift_action(ctx, min(push_lift(est.seat_z), self._start_lift), action)
         yaw_rate = float(np.clip(TUNING.push_yaw_gain * e_yaw, -TUNING.push_yaw_rate_max, TUNING.push_yaw_rate_max))
         left = TUNING.lateral_gain * cy - yaw_rate * cx
         limit = push_speed_limit(est.seat_z, distance, LAST_PUSH_STEP - ctx.step)
