@@ -1,5 +1,8 @@
 """A controller written only against the 2021 interface (tests/legacy/drawer_2021.py: raw indices, mask order,
-finger semantics) runs unchanged and opens a drawer. Level 3 has a drawer handle within reach of the lift."""
+finger semantics) runs unchanged and opens a drawer. Level 5 has a drawer handle within reach of the lift and
+short enough (2.5 cm) for the vertically opened fingers to pass around it: on handles 7-10 cm tall that
+controller's grasp is a matter of millimetres (levels 0-7: 5 of 8 with mani-skill 3.0.1's arm, 2 of 8 with the
+2021 arm, docs/spec_2021.md §2.3), and this test checks the interface, not that grasp."""
 import importlib.util
 from pathlib import Path
 
@@ -25,7 +28,7 @@ def test_2021_style_drawer_controller_succeeds_unchanged():
     policy = UserPolicy("OpenCabinetDrawer-v0")
     try:
         policy.reset()
-        obs, _ = env.reset(seed=3)
+        obs, _ = env.reset(seed=5)
         for _ in range(200):
             obs, _, terminated, truncated, info = env.step(policy.act(obs))
             if terminated or truncated:
