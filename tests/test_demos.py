@@ -37,6 +37,7 @@ def test_rollout_samples_equal_replay_samples_and_replay_resumes(tmp_path):
     samples = tmp_path / "samples.h5"
     with h5py.File(samples) as f:  # written by the rollout itself
         assert f["xyz"].shape == (steps, 1200, 3) and f["action"].shape == (steps, 13) and f.attrs["rows"] == steps
+        assert f.attrs["arm_dynamics"] == "2021"  # the robot the demos came from, for the members trained on them
         during_rollout = {k: f[k][()] for k in generate_demos.SAMPLE_KEYS}
     np.testing.assert_array_equal(during_rollout["action"], labels)
     np.testing.assert_array_equal(during_rollout["t"], np.arange(steps))

@@ -132,23 +132,3 @@ def test_motion_angles_and_base_commands_in_the_ego_frame():
     assert a[SINGLE_ARM_ACTION.base_yaw] == pytest.approx(0.3 / 3.14)
     lift_error = motion.lift_servo(obs, SINGLE_ARM_ACTION, a, 2.0, gain=4.0, max_speed=0.25, lift_range=(0.0, 1.5))
     assert lift_error == pytest.approx(1.3) and a[SINGLE_ARM_ACTION.height] == pytest.approx(0.25 / 0.5)
-
-
-def test_friction_compensation_raises_commands_by_the_joint_friction_and_keeps_zero():
-    layout = SINGLE_ARM_ACTION
-    obs = Observation(fake_obs(yaw=np.pi / 2), "OpenCabinetDrawer-v0")
-    action = layout.zeros(-1.0)
-    assert np.array_equal(motion.compensate_friction(obs, layout, action), action)  # still stays still
-    action[layout.base_forward] = 0.2  # 0.1 m/s forward, i.e. world +y at this yaw
-    action[layout.arm()] = 0.1
-    out = motion.compensate_friction(obs, layout, action)
-    x_friction, _, _ = motion.BASE_FRICTION[1]
-    # the base's joints are world x and y: at yaw pi/2 all of it goes to the y joint, none to x (no sideways drift)
-    assert out[layout.base_forward] * 0.5 == pytest.approx(0.1 + x_friction, rel=1e-3)
-    assert out[layout.base_left] == pytest.approx(0.0, abs=1e-6)
-    assert np.allclose(out[layout.arm()] * 3.14, 0.314 + motion.ARM_FRICTION, rtol=1e-3)
-    assert np.array_equal(out[layout.finger_dims], action[layout.finger_dims])  # fingers are force-like: untouched
-    # a command far below the friction is raised smoothly, not to the full friction (no jump at zero)
-    action[:] = 0.0
-    action[layout.height] = 1e-4
-    assert 0.0 < motion.compensate_friction(obs, layout, action)[layout.height] * 0.5 < 0.5 * motion.BASE_FRICTION[1][2]

@@ -276,6 +276,8 @@ class SampleFile:
     def __init__(self, path: Path, env_id: str):
         import h5py
 
+        from maniskill2021.robots.agents import DEFAULT_ARM_DYNAMICS
+        from submission.friction import FRICTIONLESS_ROBOT
         from submission.learned.sampler import mask_names
 
         self.f = h5py.File(path, "a")
@@ -286,6 +288,13 @@ class SampleFile:
                 self.f[k].resize(committed, axis=0)
         self.f.attrs["env_id"] = env_id
         self.f.attrs["mask_names"] = json.dumps(mask_names(env_id))
+        # Learned members record the robot their demos came from (submission/friction.py says why); a file made
+        # before this attribute existed holds demos of the robot without joint friction.
+        robot = str(self.f.attrs.get("arm_dynamics", DEFAULT_ARM_DYNAMICS if committed == 0 else FRICTIONLESS_ROBOT))
+        if robot != DEFAULT_ARM_DYNAMICS:
+            raise SystemExit(f"{path} holds demos of the {robot!r} robot; episodes of the {DEFAULT_ARM_DYNAMICS!r} "
+                             "robot cannot be appended to it: write them to another --out")
+        self.f.attrs["arm_dynamics"] = robot
 
     def add(self, episode_id: int, arrays: dict, max_dev: float | None = None) -> None:
         if episode_id in self.done:

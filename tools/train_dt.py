@@ -107,6 +107,7 @@ def train(args: TrainDTArgs) -> dict:
     write_history(history, args.run_dir / "history.jsonl")
     entry = save_member(net.cpu(), "dt", cfg.to_dict(), data.env_id, args.out_dir, args.name, {
         "val_loss": best, "init_from": args.il,
+        "demo_arm_dynamics": data.arm_dynamics,
         "dataset": {"path": [str(d) for d in args.data], "samples": len(data), "windows": int(len(tw)), "sha256": data.digest},
         "train_args": {k: str(v) for k, v in asdict(args).items()}})
     print(f"saved {args.out_dir / args.name} (best loss {best:.4f}); curves in {args.run_dir}")

@@ -101,7 +101,8 @@ def train(args: TrainILArgs) -> dict:
     save_curve(history, args.run_dir / "loss.png", f"IL {data.env_id}")
     write_history(history, args.run_dir / "history.jsonl")
     entry = save_member(net.cpu(), "il", cfg.to_dict(), data.env_id, args.out_dir, args.name, {
-        "val_loss": best, "init_from": args.init, "dataset": {"path": [str(d) for d in args.data], "samples": len(data), "train": int(len(train_idx)),
+        "val_loss": best, "init_from": args.init, "demo_arm_dynamics": data.arm_dynamics,
+        "dataset": {"path": [str(d) for d in args.data], "samples": len(data), "train": int(len(train_idx)),
                                       "val": int(len(val_idx)), "sha256": data.digest},
         "train_args": {k: str(v) for k, v in asdict(args).items()}})
     print(f"saved {args.out_dir / args.name} (best {'validation' if len(val_idx) else 'train'} loss {best:.4f}); curves in {args.run_dir}")

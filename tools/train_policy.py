@@ -281,7 +281,8 @@ def train(recipe_path: Path, name: str, data_paths: list[Path], out_dir: Path, r
     write_history(history, run_dir / "history.jsonl")
     file = save_as or name
     entry = save_member(net.cpu(), kind, config, env_id, out_dir, file, {
-        "val_loss": best, "init_from": member.get("init"), "recipe": {"path": project_relative(recipe_path), "member": name},
+        "val_loss": best, "init_from": member.get("init"), "demo_arm_dynamics": samples.arm_dynamics,
+        "recipe": {"path": project_relative(recipe_path), "member": name},
         "settings": asdict(settings),
         "dataset": {"path": [project_relative(d) for d in data_paths], "samples": len(samples), "train": int(len(train_idx)),
                     "sha256": samples.digest},

@@ -13,8 +13,8 @@ import numpy as np
 
 from spec2021 import ActionLayout
 
+from ..friction import compensate_friction
 from ..observation import Observation
-from .motion import compensate_friction
 
 
 @dataclass
@@ -144,5 +144,5 @@ class Plan:
             if self._pending_goto is not None:
                 self._apply_goto()
             if action is not None:
-                return np.clip(compensate_friction(obs, self.layout, action), -1.0, 1.0).astype(np.float32)
+                return np.clip(compensate_friction(obs.yaw, self.layout, action), -1.0, 1.0).astype(np.float32)
         return self.layout.zeros(self.idle_fingers)

@@ -4,6 +4,10 @@ Chunk members (chunked.py) each predict the next steps' plan rows; the members' 
 overlapping predictions for the current step are averaged again over time (temporal ensembling) before the
 row becomes a 2021 action. Members of the first form (networks.py) predict one action, averaged over members.
 A task's members must all be of one form and, for chunk members, predict in one plan space.
+
+Members record the robot their demos came from. Those trained on the robot without joint friction learned
+commands that assume none, so on the 2021 robot their actions get the friction added (submission/friction.py),
+as the HRM's do: without it the joints stick under their small corrective commands.
 """
 from __future__ import annotations
 
@@ -13,8 +17,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from spec2021 import action_layout, task_name
+from spec2021 import action_layout, agent_layout, task_name
 
+from ..friction import FRICTIONLESS_ROBOT, compensate_friction
 from .action_codec import TemporalEnsemble
 from .checkpoints import WEIGHTS_DIR, WeightsError, load_member, members_for
 from .frames import observation_frames
@@ -43,6 +48,8 @@ class EnsemblePolicy:
             raise WeightsError(f"{Path(weights_dir) / 'manifest.json'} lists no members{which} for {self.task}")
         self.members = [(e, load_member(e, self.task, weights_dir)) for e in entries]
         self.chunked = check_compatible(self.members, weights_dir)
+        self.add_friction = demo_robot(entries) == FRICTIONLESS_ROBOT
+        self.yaw_index = agent_layout(self.task).base_yaw
         if self.chunked:
             cfg = chunk_config(self.members[0][1])
             self.plan, self.ensemble = cfg.plan, TemporalEnsemble(cfg.chunk)
@@ -60,8 +67,16 @@ class EnsemblePolicy:
         if self.chunked:
             self.ensemble.reset()
 
-    @torch.inference_mode()
     def act(self, obs) -> np.ndarray:
+        action = self.members_action(obs)
+        if not self.add_friction:
+            return action
+        yaw = float(np.asarray(obs["agent"])[self.yaw_index])
+        return np.clip(compensate_friction(yaw, self.layout, action), -1.0, 1.0).astype(np.float32)
+
+    @torch.inference_mode()
+    def members_action(self, obs) -> np.ndarray:
+        """The members' fused action, as they learned it."""
         sample = sample_observation(obs, self.env_name, self.rng)
         if self.chunked:
             return self.act_chunked(sample)
@@ -95,6 +110,17 @@ class EnsemblePolicy:
         self.ensemble.add(world, np.mean(probs, 0))
         cont, prob = self.ensemble.current()
         return self.plan.action(agent, cont, prob)
+
+
+def demo_robot(entries: list[dict]) -> str:
+    """The robot (`arm_dynamics`) the members' demos came from: their manifest entries' `demo_arm_dynamics`, where
+    an entry without one was trained before the kit recorded it, on the robot without joint friction. One robot
+    per ensemble: members that learned different robots would fuse commands meant for different joints."""
+    robots = {e.get("demo_arm_dynamics", FRICTIONLESS_ROBOT) for e in entries}
+    if len(robots) > 1:
+        by_file = {e["file"]: e.get("demo_arm_dynamics", FRICTIONLESS_ROBOT) for e in entries}
+        raise WeightsError(f"the members were trained on demos of different robots, which cannot be fused: {by_file}")
+    return robots.pop()
 
 
 def chunk_config(net):

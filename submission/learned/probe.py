@@ -1,5 +1,6 @@
 """Fingerprints of the shipped members: the actions each kind of member ("il", "dt") and the ensemble take on a
-fixed synthetic observation, recorded in weights/probe_actions.json when the weights are shipped.
+fixed synthetic observation, as the members learned them (before any friction compensation, which is tested on
+its own), recorded in weights/probe_actions.json when the weights are shipped.
 
 A test recomputes them: the weight files are pinned by their sha256 already, so a difference means the code
 that runs them (sampler, frames, networks, action codec) no longer computes what it computed for these weights.
@@ -37,7 +38,7 @@ def probe_actions(task: str, kinds, weights_dir: Path = WEIGHTS_DIR) -> list[lis
     from .ensemble import EnsemblePolicy
 
     policy = EnsemblePolicy(f"{task}-v0", weights_dir=weights_dir, kinds=kinds)
-    return [policy.act(probe_observation(task, step)).tolist() for step in range(PROBE_STEPS)]
+    return [policy.members_action(probe_observation(task, step)).tolist() for step in range(PROBE_STEPS)]
 
 
 def all_probes(weights_dir: Path = WEIGHTS_DIR) -> dict:

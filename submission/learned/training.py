@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ..friction import FRICTIONLESS_ROBOT
+
 FIELDS = ("xyz", "rgb", "seg", "valid", "agent")
 
 
@@ -23,6 +25,7 @@ class Samples:
     arrays: dict
     env_id: str
     digest: str
+    arm_dynamics: str = FRICTIONLESS_ROBOT  # the robot the demos came from
 
     def __len__(self):
         return len(self.arrays["action"])
@@ -187,17 +190,20 @@ def load_samples(paths, finger_lookahead: int = 0) -> Samples:
     paths = [Path(paths)] if isinstance(paths, (str, Path)) else [Path(p) for p in paths]
     if not paths:
         raise ValueError("no sample files given")
-    parts, env_ids, h = [], [], hashlib.sha256()
+    parts, env_ids, robots, h = [], [], [], hashlib.sha256()
     for path in paths:
         with h5py.File(path, "r") as f:
             part = {k: f[k][()] for k in ("xyz", "rgb", "seg", "valid", "agent", "action", "episode", "t")}
             env_ids.append(str(f.attrs["env_id"]))
+            robots.append(str(f.attrs.get("arm_dynamics", FRICTIONLESS_ROBOT)))  # files without it predate the 2021 robot
         for k in sorted(part):
             h.update(np.ascontiguousarray(part[k]).tobytes()[:1 << 20])  # a content fingerprint, bounded cost
             h.update(str(part[k].shape).encode())
         parts.append(part)
     if len(set(env_ids)) > 1:
         raise ValueError(f"sample files of different tasks: {dict(zip(map(str, paths), env_ids))}")
+    if len(set(robots)) > 1:
+        raise ValueError(f"sample files of different robots (arm_dynamics): {dict(zip(map(str, paths), robots))}")
     offset = 0
     for part in parts:
         part["episode"] = part["episode"].astype(np.int64) + offset
@@ -205,7 +211,7 @@ def load_samples(paths, finger_lookahead: int = 0) -> Samples:
     arrays = {k: np.concatenate([part[k] for part in parts]) for k in parts[0]}
     arrays["action"] = lookahead_fingers(arrays["action"], arrays["episode"], arrays["t"],
                                          action_layout(env_ids[0]).finger_dims, finger_lookahead)
-    return Samples(arrays, env_ids[0], h.hexdigest())
+    return Samples(arrays, env_ids[0], h.hexdigest(), robots[0])
 
 
 def load_il_member(file: str, task: str, weights_dir: Path):
