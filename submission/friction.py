@@ -13,6 +13,8 @@ import numpy as np
 
 from spec2021 import ARM_JOINT_SPEED, ARM_SIDES, BASE_LINEAR_SPEED, BASE_YAW_RATE, HEIGHT_SPEED, ActionLayout
 
+from .kinematics import world_to_ego
+
 BASE_FRICTION = {1: (0.041, 0.041, 0.040), 2: (0.065, 0.056, 0.055)}  # per arm count: world x and y (m/s), yaw (rad/s), lift (m/s)
 ARM_FRICTION = np.array([0.22, 0.19, 0.13, 0.10, 0.065, 0.03, 0.013])  # rad/s, joints 1-7
 FRICTION_SOFT_LINEAR = 0.005  # m/s: commands this small get part of the compensation (no jump at zero)
@@ -37,9 +39,8 @@ def compensate_friction(yaw: float, layout: ActionLayout, action: np.ndarray) ->
     xy_friction, yaw_friction, lift_friction = BASE_FRICTION[layout.n_arms]
     forward, left = out[layout.base_forward] * BASE_LINEAR_SPEED, out[layout.base_left] * BASE_LINEAR_SPEED
     c, s = math.cos(yaw), math.sin(yaw)
-    world_x, world_y = with_friction(np.array([c * forward - s * left, s * forward + c * left]), xy_friction, FRICTION_SOFT_LINEAR)
-    out[layout.base_forward] = (c * world_x + s * world_y) / BASE_LINEAR_SPEED
-    out[layout.base_left] = (-s * world_x + c * world_y) / BASE_LINEAR_SPEED
+    world = with_friction(np.array([c * forward - s * left, s * forward + c * left]), xy_friction, FRICTION_SOFT_LINEAR)
+    out[layout.base_forward], out[layout.base_left] = np.array(world_to_ego(world, yaw)) / BASE_LINEAR_SPEED
     out[layout.base_yaw] = with_friction(out[layout.base_yaw] * BASE_YAW_RATE, yaw_friction, FRICTION_SOFT_ANGULAR) / BASE_YAW_RATE
     out[layout.height] = with_friction(out[layout.height] * HEIGHT_SPEED, lift_friction, FRICTION_SOFT_LINEAR) / HEIGHT_SPEED
     for side in ARM_SIDES[: layout.n_arms]:

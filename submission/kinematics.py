@@ -29,6 +29,12 @@ HAND_YAW = -math.pi / 4
 TIP_Z = 0.0584 + 0.035  # fingertip point along the hand's approach axis
 
 
+def world_to_ego(v_world: np.ndarray, yaw: float) -> tuple[float, float]:
+    """A world-frame xy vector in the base's ego frame (forward, left): the 2021 base command's frame."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return c * v_world[0] + s * v_world[1], -s * v_world[0] + c * v_world[1]
+
+
 def _rot_rpy(r: float, p: float, y: float) -> np.ndarray:
     cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
     return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],

@@ -68,8 +68,8 @@ def _weights_with_demo_robot(tmp_path, robot):
 @pytest.mark.parametrize("robot", ["mani_skill3", "2021"])
 def test_learned_members_get_the_friction_only_when_their_demos_had_none(tmp_path, robot):
     env = "OpenCabinetDrawer-v0"
-    policy = EnsemblePolicy(env, weights_dir=_weights_with_demo_robot(tmp_path, robot))
-    twin = EnsemblePolicy(env, weights_dir=_weights_with_demo_robot(tmp_path / "twin", robot))
+    weights = _weights_with_demo_robot(tmp_path, robot)
+    policy, twin = EnsemblePolicy(env, weights_dir=weights), EnsemblePolicy(env, weights_dir=weights)  # same members, own state
     for step in range(2):
         obs = probe_observation("OpenCabinetDrawer", step)
         learned = twin.members_action(obs)

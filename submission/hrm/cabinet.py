@@ -22,10 +22,11 @@ import numpy as np
 
 from spec2021 import SINGLE_ARM_ACTION
 
+from ..kinematics import world_to_ego
 from ..observation import Observation
 from . import cabinet_perception as cp
 from .core import Context, Plan, SubTask
-from .motion import arm_servo, base_servo, hand_rotation_error, lift_servo, rot_2d, rot_z, signed_angle, world_to_ego
+from .motion import arm_servo, base_servo, hand_rotation_error, lift_servo, rot_2d, rot_z, signed_angle
 
 SIDE = "right"
 

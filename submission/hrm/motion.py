@@ -13,6 +13,7 @@ import numpy as np
 from spec2021 import ARM_JOINT_SPEED, BASE_LINEAR_SPEED, BASE_YAW_RATE, HEIGHT_SPEED, ActionLayout
 
 from .. import kinematics as kin
+from ..kinematics import world_to_ego
 from ..observation import Observation
 
 
@@ -42,12 +43,6 @@ def unit_2d(velocity: np.ndarray) -> np.ndarray:
     """v / |v|; +x for a zero vector."""
     norm = float(np.linalg.norm(velocity))
     return velocity / norm if norm > 1e-9 else np.array([1.0, 0.0])
-
-
-def world_to_ego(v_world: np.ndarray, yaw: float) -> tuple[float, float]:
-    """A world-frame xy vector in the base's ego frame (forward, left): the 2021 base command's frame."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    return c * v_world[0] + s * v_world[1], -s * v_world[0] + c * v_world[1]
 
 
 def ego_base_action(layout: ActionLayout, action: np.ndarray, forward: float, left: float, yaw_rate: float,

@@ -116,9 +116,9 @@ def demo_robot(entries: list[dict]) -> str:
     """The robot (`arm_dynamics`) the members' demos came from: their manifest entries' `demo_arm_dynamics`, where
     an entry without one was trained before the kit recorded it, on the robot without joint friction. One robot
     per ensemble: members that learned different robots would fuse commands meant for different joints."""
-    robots = {e.get("demo_arm_dynamics", FRICTIONLESS_ROBOT) for e in entries}
+    by_file = {e["file"]: e.get("demo_arm_dynamics", FRICTIONLESS_ROBOT) for e in entries}
+    robots = set(by_file.values())
     if len(robots) > 1:
-        by_file = {e["file"]: e.get("demo_arm_dynamics", FRICTIONLESS_ROBOT) for e in entries}
         raise WeightsError(f"the members were trained on demos of different robots, which cannot be fused: {by_file}")
     return robots.pop()
 
