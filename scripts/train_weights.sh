@@ -16,9 +16,9 @@ WEIGHTS_OUT=${WEIGHTS_OUT:-weights}
 
 # Each demo set of the recipe (clean HRM demos; DART sets with noise on the executed action), then every member
 # on all of their samples (train_policy.py's default --data).
-$PY tools/train_policy.py --recipe "$RECIPE" --demo-sets | while read -r out episodes level_base noise; do
-  $PY tools/generate_demos.py --env "$ENV_ID" --episodes "$episodes" --level-base "$level_base" --noise "$noise" \
-      --workers "$WORKERS" --out "$out" < /dev/null
+$PY tools/train_policy.py --recipe "$RECIPE" --demo-sets | while read -r demo_args; do
+  # shellcheck disable=SC2086  # one argument per word: the recipe's paths hold no spaces
+  $PY tools/generate_demos.py --env "$ENV_ID" $demo_args --workers "$WORKERS" < /dev/null
 done
 for member in $($PY -c "import json; print(' '.join(m['file'] for m in json.load(open('$RECIPE'))['members']))"); do
   $PY tools/train_policy.py --recipe "$RECIPE" --member "$member" --out-dir "$WEIGHTS_OUT" \

@@ -18,7 +18,8 @@ ENV = "OpenCabinetDoor-v0"  # no dynamic actors: the case ManiSkill 3.0.1's own 
 
 def args(out: Path, convert: bool, **kw) -> argparse.Namespace:
     base = dict(env=ENV, episodes=1, policy="hrm", out=out, workers=1, ray=None, convert=convert, noise=0.0,
-                level_base=generate_demos.DEMO_LEVEL_BASE, learner=None, beta=0.0, samples=True)
+                level_base=generate_demos.DEMO_LEVEL_BASE, learner=None, beta=0.0, samples=True, object_draws=None,
+                arm_dynamics="2021")
     return argparse.Namespace(**{**base, **kw})
 
 
@@ -68,9 +69,9 @@ def test_rollout_samples_equal_replay_samples_and_replay_resumes(tmp_path):
 
 def test_dagger_round_keeps_learner_episodes_with_expert_labels(tmp_path):
     """The shipped IL member drives (beta 0.5), the HRM labels; the episode is kept whatever its outcome."""
-    generate_demos.generate(args(tmp_path, convert=False, learner=ROOT / "weights", beta=0.5, level_base=6000))
+    generate_demos.generate(args(tmp_path, convert=False, learner=ROOT / "weights", beta=0.5, level_base=7000))
     index = json.loads((tmp_path / "trajectories.json").read_text())
-    assert index["tried_levels"] == [6000] and len(index["episodes"]) == 1
+    assert index["tried_levels"] == [7000] and len(index["episodes"]) == 1
     assert index["learner"] == str(ROOT / "weights") and index["beta"] == 0.5
     with h5py.File(tmp_path / "trajectories.h5") as h5:
         executed, labels = h5["traj_0/actions"][()], h5["traj_0/expert_actions"][()]
@@ -78,7 +79,7 @@ def test_dagger_round_keeps_learner_episodes_with_expert_labels(tmp_path):
     assert 0.2 < driven_by_learner.mean() < 0.8  # about half the steps are the learner's
     # resuming a round with another mixing rate would mix two data distributions in one file
     with pytest.raises(SystemExit, match="--beta"):
-        generate_demos.generate(args(tmp_path, convert=False, learner=ROOT / "weights", beta=0.3, level_base=6000))
+        generate_demos.generate(args(tmp_path, convert=False, learner=ROOT / "weights", beta=0.3, level_base=7000))
 
 
 def test_demo_levels_never_overlap_evaluation_levels():
@@ -86,4 +87,7 @@ def test_demo_levels_never_overlap_evaluation_levels():
     generate_demos.check_levels(900, 100)
     for base, n in ((1000, 1), (2999, 5), (950, 51)):
         with pytest.raises(SystemExit, match="overlap the evaluation levels"):
+            generate_demos.check_levels(base, n)
+    for base, n, name in ((6000, 1, "validation"), (5990, 20, "validation"), (8990, 20, "reserved")):
+        with pytest.raises(SystemExit, match=name):
             generate_demos.check_levels(base, n)

@@ -103,6 +103,18 @@ def test_levels_and_bad_arguments():
         ("PushChair-v0", "train", 3000), ("PushChair-v0", "test", 4000)]
     with pytest.raises(SystemExit):
         local_eval.main(["--level-offset", "6990", "--episodes", "20", "--out", "unused"])
+    # validation levels and unseen objects: their own ranges, never the reserved ones
+    assert local_eval.plan_jobs(["PushChair-v0"], ["train", "test"], 1, level_set="validation") == [
+        ("PushChair-v0", "train", 6000), ("PushChair-v0", "test", 6500)]
+    assert local_eval.validation_draws("300-339", ["train", "test"], "procedural") == [300, 340]
+    for bad in (["--object-draws", "690-709"], ["--object-draws", "0-29"], ["--levels", "validation", "--episodes", "501"],
+                ["--object-draws", "300-339", "--objects", "partnet"]):
+        with pytest.raises(SystemExit):
+            local_eval.main([*bad, "--out", "unused"])
+    from maniskill2021.evaluation.levels import demo_level_conflict
+    assert demo_level_conflict(5000, 250) is None and demo_level_conflict(8000, 250) is None
+    assert "validation" in demo_level_conflict(5900, 200) and "reserved" in demo_level_conflict(8900, 200)
+    assert "evaluation" in demo_level_conflict(2990, 20)
     assert evaluate_policy.parse_levels("100-103", None) == [100, 101, 102]
     assert evaluate_policy.parse_levels("100-103", "1,3,5") == [1, 3, 5]
     with pytest.raises(ValueError):

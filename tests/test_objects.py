@@ -358,7 +358,14 @@ def test_bucket_conventions(cache):
     (lambda: split_model_ids("OpenFridge", "train"), "expected one of"),
     (lambda: split_model_ids("PushChair", "val"), "valid splits"),
     (lambda: split_model_ids("PushChair", "train", source="shapenet"), "valid sources"),
-    (lambda: get_model("PushChair", "train", "chair-train-999"), "valid ids"),
+    (lambda: get_model("PushChair", "train", "chair-train-x12"), "valid ids"),
+    (lambda: get_model("PushChair", "train", "chair-test-031"), "valid ids"),  # a test draw is not a train model
+    (lambda: procedural.parse_draw_range("300"), "FIRST-LAST"),
+    (lambda: procedural.parse_draw_range("340-300"), "ends before"),
+    (lambda: procedural.check_draw_range("train", 690, 710, "validation"), "reserved"),
+    (lambda: procedural.check_draw_range("train", 200, 260, "validation"), "validation objects are draws 300"),
+    (lambda: procedural.check_draw_range("test", 30, 60, "demos"), "train split draws"),
+    (lambda: procedural.check_draw_range("train", 280, 320, "demos"), "train split draws"),
     (lambda: get_model("PushChair", "train", "3001", source="partnet-x"), "valid sources"),
     (lambda: split_model_ids("PushChair", "test", source="partnet"), "never released"),
     (lambda: get_model("MoveBucket", "train", "nope", source="partnet"), "valid ids"),
@@ -366,6 +373,27 @@ def test_bucket_conventions(cache):
 def test_bad_input_raises_value_error(call, fragment):
     with pytest.raises(ValueError, match=fragment):
         call()
+
+
+@pytest.mark.parametrize("task", sorted(TASKS))
+def test_generator_draws_continue_the_split_schedule(task):
+    category = category_of(task)
+    records = procedural.split_records(task, "train")
+    assert procedural.draw_record(task, "train", 3) == records[3]  # a split's own draw is its record
+    ids = procedural.draw_model_ids(task, "train", 300, 303)
+    draws = [procedural.find_record(task, "train", model_id) for model_id in ids]
+    assert [d["model_id"] for d in draws] == ids and len({procedural.params_digest(d["params"]) for d in draws}) == 3
+    assert draws == [procedural.sample_record(category, "train", i) for i in range(300, 303)]  # reproducible
+    # train draws keep to the train variations: held-out shapes stay unseen by anything trained on train draws
+    held_out = set(held_out_variations(task))
+    assert not {procedural.draw_record(task, "train", i)["variation"] for i in range(30, 300, 7)} & held_out
+    test_variations = {procedural.draw_record(task, "test", i)["variation"] for i in range(300, 340)}
+    assert held_out <= test_variations
+
+
+def test_get_model_builds_a_generator_draw(cache):
+    model = get_model("MoveBucket", "test", "bucket-test-301", cache_dir=cache)
+    assert model.urdf_path.exists() and model.info["variation"] == procedural.draw_record("MoveBucket", "test", 301)["variation"]
 
 
 def test_partnet_lists_and_missing_assets(monkeypatch, tmp_path):

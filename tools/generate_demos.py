@@ -12,7 +12,9 @@
    --no-samples, or after the sampler changed); gives the same rows as stage 1 for the same episode:
        python tools/generate_demos.py --env OpenCabinetDrawer-v0 --convert --out demos/OpenCabinetDrawer-v0
 
-Demo levels are 5000+i (the evaluator uses 1000+i and 2000+i). --workers N processes or --ray ADDRESS, in both
+Demo levels are 5000+i by default; evaluator (1000-2999), validation (6000-6999) and reserved (9000+) levels are
+refused. --object-draws FIRST-LAST draws the objects from more of the train split's generator schedule.
+--workers N processes or --ray ADDRESS, in both
 stages; both resume where a run stopped.
 
 With --ray on a multi-node cluster, stage 2 workers read OUT/trajectories.h5: OUT must be on storage every node sees.
@@ -20,11 +22,11 @@ With --ray on a multi-node cluster, stage 2 workers read OUT/trajectories.h5: OU
 DAgger (Ross et al. 2011) rounds: with --learner WEIGHTS_DIR the learned IL policy drives (each step the HRM's action
 is executed instead with probability --beta) while the HRM, run alongside on the same observations, labels every
 step; all episodes are kept, up to the step where the HRM itself gives up. Use fresh levels per round:
-       python tools/generate_demos.py --env OpenCabinetDoor-v0 --learner weights --beta 0.3 --level-base 6000 \
+       python tools/generate_demos.py --env OpenCabinetDoor-v0 --learner weights --beta 0.3 --level-base 7000 \
            --episodes 20 --out demos/OpenCabinetDoor-v0-dagger1
 Note: learner rollouts interact with the environment, so DAgger-trained weights are outside the 2021 "no
 interaction" track (plain HRM demos are within it: they stand in for the demonstrations the organisers gave).
-Two rounds with this HRM did not help (README, "DAgger with the HRM as the expert"); scripts/dagger_round.sh runs one.
+A recipe's demo set may be such a round ("learner", "beta"); two rounds with this HRM did not help (docs/experiments/).
 """
 from __future__ import annotations
 
@@ -51,15 +53,14 @@ def rollout(job: tuple) -> dict:
     expert's own action is kept as the label: the demos then show how the expert recovers from the small
     deviations a learned policy makes, instead of only the expert's own narrow path.
     """
-    env_id, level, policy_kind, noise, learner_dir, beta, with_samples = job
-    import maniskill2021
+    env_id, level, policy_kind, noise, learner_dir, beta, with_samples, world = job
     from maniskill2021.evaluation import load_policy
     from spec2021 import action_layout
 
-    if _state.get("env_id") != env_id:
-        _state["env"] = maniskill2021.make(env_id, obs_mode="pointcloud", split="train")
+    if _state.get("env_key") != (env_id, world):
+        _state["env"] = demo_env(env_id, world)
         _state["policy"] = load_policy(policy_kind, env_id)
-        _state["env_id"] = env_id
+        _state["env_key"] = (env_id, world)
     if _state.get("learner_key") != (env_id, learner_dir):  # a worker may serve runs with and without a learner
         _state["learner"] = load_learner(env_id, learner_dir)
         _state["learner_key"] = (env_id, learner_dir)
@@ -108,6 +109,26 @@ def rollout(job: tuple) -> dict:
             "samples": sampler.arrays() if sampler is not None else None}
 
 
+def demo_env(env_id: str, world: tuple):
+    """The demo env of world (draws, arm_dynamics): the train split's models, or the train split's generator draws
+    [start, stop); the robot of that arm dynamics."""
+    import maniskill2021
+    from maniskill2021.objects import procedural
+
+    draws, arm_dynamics = world
+    models = None if draws is None else procedural.draw_model_ids(env_id, "train", *draws)
+    return maniskill2021.make(env_id, obs_mode="pointcloud", split="train", model_ids=models, arm_dynamics=arm_dynamics)
+
+
+def index_world(index: dict) -> tuple:
+    """(draws, arm_dynamics) a demo folder's index was made with; folders from before these keys: (None, the robot
+    without joint friction)."""
+    from submission.friction import FRICTIONLESS_ROBOT
+
+    draws = index.get("object_draws")
+    return (tuple(draws) if draws else None, index.get("arm_dynamics", FRICTIONLESS_ROBOT))
+
+
 def load_learner(env_id: str, learner_dir):
     """The IL members of a weights folder as the DAgger learner (None: the expert drives)."""
     if learner_dir is None:
@@ -130,13 +151,27 @@ def map_jobs(fn, jobs: list, args):
 
 
 def check_levels(level_base: int, episodes: int) -> None:
-    """Demo levels must not be evaluation levels: a policy trained on the levels it is scored on would be scored
-    on its training data."""
-    from maniskill2021.evaluation.levels import SPLIT_LEVEL_BASE
+    """Demo levels must not be evaluation or validation levels: a policy trained on the levels it is scored or
+    chosen on would be scored on its training data."""
+    from maniskill2021.evaluation.levels import demo_level_conflict
 
-    lo, hi = min(SPLIT_LEVEL_BASE.values()), max(SPLIT_LEVEL_BASE.values()) + 1000
-    if level_base < hi and level_base + episodes > lo:
-        raise SystemExit(f"levels {level_base}..{level_base + episodes - 1} overlap the evaluation levels {lo}..{hi - 1}")
+    conflict = demo_level_conflict(level_base, episodes)
+    if conflict:
+        raise SystemExit(conflict)
+
+
+def demo_draws(text: str | None) -> list[int] | None:
+    """--object-draws as [start, stop) of the train split's generator schedule, checked for demos' use."""
+    if text is None:
+        return None
+    from maniskill2021.objects import procedural
+
+    try:
+        start, stop = procedural.parse_draw_range(text)
+        procedural.check_draw_range("train", start, stop, "demos")
+    except ValueError as err:
+        raise SystemExit(str(err)) from None
+    return [start, stop]
 
 
 def load_index(path: Path, env_id: str) -> dict:
@@ -164,9 +199,15 @@ def generate(args) -> None:
         if index.get(key, value) != value:
             raise SystemExit(f"{index_path} was made with --{key} {index[key]}; resume with the same value")
         index[key] = value
-    jobs = [(args.env, lv, args.policy, args.noise, learner, args.beta, args.samples) for lv in levels]
+    draws = demo_draws(args.object_draws)
+    world = (tuple(draws) if draws else None, args.arm_dynamics)
+    if index["tried_levels"] and index_world(index) != world:
+        raise SystemExit(f"{index_path} was made with --object-draws {index_world(index)[0]} --arm-dynamics "
+                         f"{index_world(index)[1]}; resume with the same values")
+    index["object_draws"], index["arm_dynamics"] = draws, args.arm_dynamics
+    jobs = [(args.env, lv, args.policy, args.noise, learner, args.beta, args.samples, world) for lv in levels]
     results = map_jobs(rollout, jobs, args)
-    samples = SampleFile(args.out / "samples.h5", args.env) if args.samples else None
+    samples = SampleFile(args.out / "samples.h5", args.env, world[1]) if args.samples else None
     start = time.perf_counter()
     with h5py.File(h5_path, "a") as h5:
         for r in tqdm(results, total=len(jobs), desc=f"demos {args.env}"):
@@ -229,16 +270,14 @@ class EpisodeSampler:
         return out
 
 
-def replay(job: tuple[str, Path, dict]) -> dict:
+def replay(job: tuple) -> dict:
     """Render one recorded episode by setting its env states; returns its point samples (one row per step)."""
-    env_id, out, ep = job
+    env_id, out, ep, world = job
     import h5py
 
-    import maniskill2021
-
-    if _state.get("replay_env_id") != env_id:
-        _state["replay_env"] = maniskill2021.make(env_id, obs_mode="pointcloud", split="train")
-        _state["replay_env_id"] = env_id
+    if _state.get("replay_env_key") != (env_id, world):
+        _state["replay_env"] = demo_env(env_id, world)
+        _state["replay_env_key"] = (env_id, world)
     env = _state["replay_env"]
     base = env.unwrapped
     with h5py.File(out / "trajectories.h5", "r") as h5:
@@ -273,10 +312,9 @@ class SampleFile:
     """OUT/samples.h5, committed episode by episode (attrs `rows`, `converted_episodes`), so a run that stops
     mid-write loses at most the episode it was writing; both stages append to it the same way."""
 
-    def __init__(self, path: Path, env_id: str):
+    def __init__(self, path: Path, env_id: str, arm_dynamics: str):
         import h5py
 
-        from maniskill2021.robots.agents import DEFAULT_ARM_DYNAMICS
         from submission.friction import FRICTIONLESS_ROBOT
         from submission.learned.sampler import mask_names
 
@@ -290,9 +328,9 @@ class SampleFile:
         self.f.attrs["mask_names"] = json.dumps(mask_names(env_id))
         # Learned members record the robot their demos came from (submission/friction.py says why); a file made
         # before this attribute existed holds demos of the robot without joint friction.
-        robot = str(self.f.attrs.get("arm_dynamics", DEFAULT_ARM_DYNAMICS if committed == 0 else FRICTIONLESS_ROBOT))
-        if robot != DEFAULT_ARM_DYNAMICS:
-            raise SystemExit(f"{path} holds demos of the {robot!r} robot; episodes of the {DEFAULT_ARM_DYNAMICS!r} "
+        robot = str(self.f.attrs.get("arm_dynamics", arm_dynamics if committed == 0 else FRICTIONLESS_ROBOT))
+        if robot != arm_dynamics:
+            raise SystemExit(f"{path} holds demos of the {robot!r} robot; episodes of the {arm_dynamics!r} "
                              "robot cannot be appended to it: write them to another --out")
         self.f.attrs["arm_dynamics"] = robot
 
@@ -320,10 +358,11 @@ def convert(args) -> None:
     from tqdm import tqdm
 
     index = json.loads((args.out / "trajectories.json").read_text())
-    out = SampleFile(args.out / "samples.h5", args.env)
+    world = index_world(index)
+    out = SampleFile(args.out / "samples.h5", args.env, world[1])
     try:
         todo = [ep for ep in index["episodes"] if ep["episode_id"] not in out.done]
-        jobs = [(args.env, args.out, ep) for ep in todo]
+        jobs = [(args.env, args.out, ep, world) for ep in todo]
         for r in tqdm(map_jobs(replay, jobs, args), total=len(jobs), desc=f"replay {args.env}"):
             out.add(r["episode_id"], r["arrays"], r["max_dev"])
         n, done, max_dev = out.rows, len(out.done), float(out.f.attrs.get("max_agent_deviation", 0.0))
@@ -333,6 +372,8 @@ def convert(args) -> None:
 
 
 def main(argv=None) -> int:
+    from maniskill2021.robots.agents import ARM_DYNAMICS, DEFAULT_ARM_DYNAMICS
+
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--env", required=True)
     p.add_argument("--episodes", type=int, default=40, help="levels to try (demo levels 5000+i)")
@@ -346,6 +387,12 @@ def main(argv=None) -> int:
                    help="DAgger: the IL members in this folder drive, the HRM labels")
     p.add_argument("--beta", type=float, default=0.0,
                    help="DAgger: probability per step that the HRM's action is executed instead of the learner's")
+    p.add_argument("--object-draws", default=None, metavar="FIRST-LAST",
+                   help="demos on generator draws FIRST..LAST of the train split's schedule (train variations only; "
+                        "0-299) instead of the split's own 30 models")
+    p.add_argument("--arm-dynamics", default=DEFAULT_ARM_DYNAMICS, choices=ARM_DYNAMICS,
+                   help="the robot the demos are made on (mani_skill3: the robot without the 2021 masses and joint "
+                        "friction, that older members were trained on)")
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--ray", default=None, metavar="ADDRESS")
     p.add_argument("--no-samples", dest="samples", action="store_false",

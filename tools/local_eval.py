@@ -30,6 +30,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 from maniskill2021.evaluation import POLICY_KINDS, levels_for, summarize
+from maniskill2021.evaluation.levels import LEVEL_SETS
 from maniskill2021.evaluation.report import entry_output_markdown, markdown_table, numpy_names_markdown, problems_markdown, problems_text, text_table
 from maniskill2021.evaluation.supervisor import add_entry_arguments, add_limit_arguments, entry_python_from_args, limits_from_args, run_jobs
 from maniskill2021.objects import SOURCES, splits_version
@@ -45,8 +46,9 @@ def episode_key(env_id: str, split: str, level: int) -> str:
     return f"{env_id}/{split}/{level}"
 
 
-def plan_jobs(tasks, splits, episodes: int, level_offset: int = 0) -> list[tuple[str, str, int]]:
-    return [(t, s, lv) for t in tasks for s in splits for lv in levels_for(s, episodes, level_offset)]
+def plan_jobs(tasks, splits, episodes: int, level_offset: int = 0, level_set: str = "evaluator"
+              ) -> list[tuple[str, str, int]]:
+    return [(t, s, lv) for t in tasks for s in splits for lv in levels_for(s, episodes, level_offset, level_set)]
 
 
 def load_done(path: Path) -> dict[str, dict]:
@@ -89,9 +91,11 @@ def write_reports(out: Path, episodes: list[dict], config: dict) -> dict:
             failures.setdefault(f"{ep['env_id']}/{ep['split']}", {}).setdefault(reason, 0)
             failures[f"{ep['env_id']}/{ep['split']}"][reason] += 1
     version = f" (splits version {config['splits_version']})" if config.get("splits_version") else ""
+    if config.get("object_draws"):
+        start, stop = config["object_draws"]
+        version += f", generator draws {start}..{stop - 1} of each split's schedule (not the split's models)"
     lines = [f"# Local evaluation: policy `{config['policy']}`", "", markdown_table(summary), "",
-             f"Episodes per split: {sorted(set(summary['episodes'].values()))}; levels train {1000 + config.get('level_offset', 0)}+i, "
-             f"test {2000 + config.get('level_offset', 0)}+i; "
+             f"Episodes per split: {sorted(set(summary['episodes'].values()))}; {levels_text(config)}; "
              f"objects: {config['objects']}{version}.", "", "## Errors, crashes and timeouts", "", problems_markdown(summary),
              "", "## Names numpy removed since 1.20 that the entry used (answered with their 1.20 meaning)", "",
              numpy_names_markdown(summary), "", "## What the entry printed (stdout, stderr, warnings)", "",
@@ -107,6 +111,26 @@ def write_reports(out: Path, episodes: list[dict], config: dict) -> dict:
                 f.write(f"Error evaluating user policy on {ep['env_id']} {ep['split']} level {ep['level']}: {ep['error']}\n"
                         f"{ep.get('traceback') or '(no traceback: the worker was lost)'}\n")
     return summary
+
+
+def levels_text(config: dict) -> str:
+    level_set = config.get("levels", "evaluator")
+    first = {split: levels_for(split, 1, config.get("level_offset", 0), level_set)[0] for split in ALL_SPLITS}
+    return f"{level_set} levels train {first['train']}+i, test {first['test']}+i"
+
+
+def validation_draws(text: str | None, splits: list[str], objects: str) -> list[int] | None:
+    """--object-draws as [start, stop), checked against the range validation runs may use."""
+    if text is None:
+        return None
+    from maniskill2021.objects import procedural
+
+    if not objects.startswith("procedural"):
+        raise ValueError("--object-draws draws from the procedural generators: not with --objects partnet")
+    start, stop = procedural.parse_draw_range(text)
+    for split in splits:
+        procedural.check_draw_range(split, start, stop, "validation")
+    return [start, stop]
 
 
 def run_backend(args, todo: list, config: dict, limits, record) -> None:
@@ -129,6 +153,12 @@ def main(argv=None) -> int:
     p.add_argument("--episodes", type=int, default=20, help="episodes per split")
     p.add_argument("--objects", default="procedural", choices=SOURCES,
                    help="object source: procedural (the default splits version), procedural-v1, procedural-v2, partnet")
+    p.add_argument("--levels", default="evaluator", choices=list(LEVEL_SETS),
+                   help="evaluator: train 1000+i, test 2000+i (the score sheets); validation: train 6000+i, test "
+                        "6500+i, for choosing settings without looking at the evaluator's levels")
+    p.add_argument("--object-draws", default=None, metavar="FIRST-LAST",
+                   help="score generator draws FIRST..LAST of each split's schedule instead of the split's models "
+                        "(unseen objects; validation draws are 300-699)")
     p.add_argument("--max-steps", type=int, default=None, help="cap steps per episode (smoke tests)")
     p.add_argument("--level-offset", type=int, default=0,
                    help="run levels train 1000+K+i, test 2000+K+i instead: levels of their own for tuning and "
@@ -171,12 +201,14 @@ def main(argv=None) -> int:
     if not args.resume and log_path.exists():
         log_path.unlink()
     try:
-        jobs = plan_jobs(args.tasks, args.splits, args.episodes, args.level_offset)
+        jobs = plan_jobs(args.tasks, args.splits, args.episodes, args.level_offset, args.levels)
+        object_draws = validation_draws(args.object_draws, args.splits, args.objects)
     except ValueError as err:
         p.error(str(err))
     todo = [j for j in jobs if episode_key(*j) not in done]
     config = {"policy": args.policy, "solution_dir": str(args.solution_dir) if args.solution_dir else None,
               "episodes": args.episodes, "objects": args.objects, "level_offset": args.level_offset,
+              "object_draws": object_draws, "levels": args.levels,
               "entry_python": entry_python,
               "splits_version": splits_version(args.objects), "max_steps": args.max_steps, "video": args.video,
               "out": str(args.out), "tasks": args.tasks, "splits": args.splits, "workers": args.workers,

@@ -12,7 +12,9 @@ Ablations override settings and write elsewhere:
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
+import subprocess
 import sys
 import time
 from dataclasses import asdict, dataclass, field, fields
@@ -99,20 +101,62 @@ def parse_value(text: str, like):
     return type(like)(text)
 
 
+DEMO_SET_DEFAULTS = {"arm_dynamics": "2021", "object_draws": None, "learner": None, "beta": 0.0}
+"""What a recipe's demo set may leave out: demos on the 2021 robot, on the train split's own models (else
+"object_draws": [first, last] of the train split's generator schedule), driven by the HRM (else "learner": a
+weights folder whose IL members drive while the HRM labels, a DAgger round, with "beta" its share of steps)."""
+
+
 def demo_sets(recipe: dict) -> list[dict]:
-    """The recipe's demo sets, each {"out", "episodes", "level_base", "noise"}: clean HRM demos, and DART sets
-    (noise on the executed action) on levels of their own. A single dict is the one clean set in demos/<env>."""
+    """The recipe's demo sets, each {"out", "episodes", "level_base", "noise"} plus DEMO_SET_DEFAULTS: clean HRM
+    demos, and DART sets (noise on the executed action) on levels of their own. A single dict is the one clean set
+    in demos/<env>."""
     sets = recipe["demos"]
     if isinstance(sets, dict):
         sets = [dict(sets, out=f"demos/{recipe['env_id']}")]
     for s in sets:
         missing = {"out", "episodes", "level_base", "noise"} - set(s)
-        if missing:
-            raise SystemExit(f"recipe {recipe['env_id']}: a demo set lacks {sorted(missing)}: {s}")
+        unknown = set(s) - {"out", "episodes", "level_base", "noise"} - set(DEMO_SET_DEFAULTS)
+        if missing or unknown:
+            raise SystemExit(f"recipe {recipe['env_id']}: a demo set lacks {sorted(missing)} / has unknown keys "
+                             f"{sorted(unknown)}: {s}")
     bases = sorted((s["level_base"], s["level_base"] + s["episodes"]) for s in sets)
     if any(a[1] > b[0] for a, b in zip(bases, bases[1:])):
         raise SystemExit(f"recipe {recipe['env_id']}: demo sets share levels: {bases}")
-    return sets
+    return [{**DEMO_SET_DEFAULTS, **s} for s in sets]
+
+
+def demo_arguments(demo_set: dict) -> str:
+    """tools/generate_demos.py's arguments (after --env) that make one demo set."""
+    args = [f"--out {demo_set['out']}", f"--episodes {demo_set['episodes']}", f"--level-base {demo_set['level_base']}",
+            f"--noise {demo_set['noise']}", f"--arm-dynamics {demo_set['arm_dynamics']}"]
+    if demo_set["object_draws"]:
+        first, last = demo_set["object_draws"]
+        args.append(f"--object-draws {first}-{last}")
+    if demo_set["learner"]:
+        args.append(f"--learner {demo_set['learner']} --beta {demo_set['beta']}")
+    return " ".join(args)
+
+
+def recipe_digest(recipe: dict, name: str) -> str:
+    """sha256 of what makes one member: the task, the demo sets, and the member's entry with those of the members
+    it starts from. Other members' entries do not change it."""
+    chain, member = [], member_from_recipe(recipe, name)
+    while member is not None:
+        chain.append(member)
+        member = member_from_recipe(recipe, member["init"]) if member.get("init") else None
+    payload = {"env_id": recipe["env_id"], "demos": demo_sets(recipe), "members": chain}
+    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
+
+
+def code_version() -> dict:
+    """The commit the code was at, and whether tracked files differed from it (None outside a git checkout)."""
+    def git(*cmd):
+        return subprocess.run(["git", *cmd], cwd=ROOT, capture_output=True, text=True, check=True).stdout.strip()
+    try:
+        return {"commit": git("rev-parse", "HEAD"), "dirty": bool(git("status", "--porcelain", "--untracked-files=no"))}
+    except (OSError, subprocess.CalledProcessError):
+        return {"commit": None, "dirty": None}
 
 
 def per_batch_row(draws: np.ndarray, rows: np.ndarray) -> torch.Tensor:
@@ -282,7 +326,8 @@ def train(recipe_path: Path, name: str, data_paths: list[Path], out_dir: Path, r
     file = save_as or name
     entry = save_member(net.cpu(), kind, config, env_id, out_dir, file, {
         "val_loss": best, "init_from": member.get("init"), "demo_arm_dynamics": samples.arm_dynamics,
-        "recipe": {"path": project_relative(recipe_path), "member": name},
+        "recipe": {"path": project_relative(recipe_path), "member": name, "sha256": recipe_digest(recipe, name)},
+        "overrides": list(overrides), "code": code_version(),
         "settings": asdict(settings),
         "dataset": {"path": [project_relative(d) for d in data_paths], "samples": len(samples), "train": int(len(train_idx)),
                     "sha256": samples.digest},
@@ -297,7 +342,7 @@ def main(argv=None) -> int:
     p.add_argument("--recipe", type=Path, required=True)
     p.add_argument("--member", help="file name of the member in the recipe")
     p.add_argument("--demo-sets", action="store_true",
-                   help="print the recipe's demo sets (out, episodes, level_base, noise; one per line) and exit")
+                   help="print tools/generate_demos.py's arguments for each demo set of the recipe (one per line) and exit")
     p.add_argument("--data", type=Path, nargs="+", default=None,
                    help="samples.h5 file(s) of the recipe's task (default: those of the recipe's demo sets)")
     p.add_argument("--out-dir", type=Path, default=ROOT / "weights")
@@ -316,7 +361,7 @@ def main(argv=None) -> int:
     recipe = json.loads(args.recipe.read_text())
     if args.demo_sets:
         for s in demo_sets(recipe):
-            print(s["out"], s["episodes"], s["level_base"], s["noise"])
+            print(demo_arguments(s))
         return 0
     if not args.member:
         p.error("--member is required")

@@ -15,6 +15,17 @@ from .episodes import EpisodeResult, Watch, failure_fields, run_episode
 Job = tuple  # (env_id, split, level)
 
 
+def draw_models(env_id: str, split: str, config: dict) -> list[str] | None:
+    """The env's models when the run scores generator draws (config "object_draws": [start, stop)) instead of the
+    split's own; None keeps the split."""
+    if not config.get("object_draws"):
+        return None
+    from ..objects import procedural, splits_version
+
+    start, stop = config["object_draws"]
+    return procedural.draw_model_ids(env_id, split, start, stop, splits_version(config.get("objects", "procedural")))
+
+
 class EpisodeJobRunner:
     """Runs jobs with one config; rebuilds the env only when the task, split or observation mode changes."""
 
@@ -81,6 +92,7 @@ class EpisodeJobRunner:
                 # the 2021 leaderboard read only success: no dense reward is computed for nobody to read it
                 self.env = maniskill2021.make(env_id, obs_mode=obs_mode, split=split, reward_mode="sparse",
                                               objects=cfg.get("objects", "procedural"),
+                                              model_ids=draw_models(env_id, split, cfg),
                                               render_mode="rgb_array" if cfg.get("video") else None)
             finally:
                 # the closed env is let go only now: released before the build, it takes the renderer's shared

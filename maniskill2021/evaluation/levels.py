@@ -1,18 +1,46 @@
-"""The fixed, documented level lists: episode i of a split runs level base + i (a level is the reset seed)."""
-SPLIT_LEVEL_BASE = {"train": 1000, "test": 2000}
+"""The fixed, documented level lists: episode i of a split runs level base + i (a level is the reset seed).
 
+Two level sets: the evaluator's (the score sheets) and validation levels of their own, on which settings and
+member sets are chosen so that the evaluator's levels stay a held-out measure. Demo levels are neither.
+"""
+SPLIT_LEVEL_BASE = {"train": 1000, "test": 2000}
+VALIDATION_LEVEL_BASE = {"train": 6000, "test": 6500}
+LEVEL_SETS = {"evaluator": SPLIT_LEVEL_BASE, "validation": VALIDATION_LEVEL_BASE}
+VALIDATION_LEVELS = (6000, 7000)  # half-open: no demo set may use them
+LEVELS_PER_SPLIT = 500  # room per split in either set (validation test levels start 500 after train)
 
 RESERVED_LEVELS_FROM = 9000  # levels from here on are kept for checks made outside the kit
 
 
-def levels_for(split: str, n: int, offset: int = 0) -> list[int]:
-    """The split's levels; a non-zero offset moves them off the evaluator's (tuning and validation runs)."""
-    if split not in SPLIT_LEVEL_BASE:
-        raise ValueError(f"unknown split {split!r}; expected one of {list(SPLIT_LEVEL_BASE)}")
+def check_level_set(level_set: str) -> dict:
+    if level_set not in LEVEL_SETS:
+        raise ValueError(f"unknown level set {level_set!r}; expected one of {list(LEVEL_SETS)}")
+    return LEVEL_SETS[level_set]
+
+
+def levels_for(split: str, n: int, offset: int = 0, level_set: str = "evaluator") -> list[int]:
+    """The split's levels; a non-zero offset moves the evaluator's off their place (tuning runs)."""
+    bases = check_level_set(level_set)
+    if split not in bases:
+        raise ValueError(f"unknown split {split!r}; expected one of {list(bases)}")
     if n < 1:
         raise ValueError(f"need at least one episode per split, got {n}")
-    levels = [SPLIT_LEVEL_BASE[split] + offset + i for i in range(n)]
+    if level_set != "evaluator" and (offset or n > LEVELS_PER_SPLIT):
+        raise ValueError(f"the {level_set} levels take no offset and at most {LEVELS_PER_SPLIT} episodes per split")
+    levels = [bases[split] + offset + i for i in range(n)]
     if levels[0] < 0 or levels[-1] >= RESERVED_LEVELS_FROM:
         raise ValueError(f"levels {levels[0]}..{levels[-1]} leave 0..{RESERVED_LEVELS_FROM - 1}: levels "
                          f"{RESERVED_LEVELS_FROM} and above are reserved for checks made outside the kit")
     return levels
+
+
+def demo_level_conflict(first: int, count: int) -> str | None:
+    """Why levels first..first+count-1 may not hold demos (evaluator, validation or reserved levels), else None."""
+    last = first + count - 1
+    taken = [(min(SPLIT_LEVEL_BASE.values()), max(SPLIT_LEVEL_BASE.values()) + 1000, "the evaluation levels"),
+             (*VALIDATION_LEVELS, "the validation levels"),
+             (RESERVED_LEVELS_FROM, float("inf"), "the levels reserved for checks made outside the kit")]
+    for lo, hi, name in taken:
+        if first < hi and last >= lo:
+            return f"levels {first}..{last} overlap {name} {lo}..{'' if hi == float('inf') else int(hi) - 1}"
+    return None

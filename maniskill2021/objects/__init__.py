@@ -80,7 +80,7 @@ def get_model(task: str, split: str, model_id: str, source: str = "procedural", 
     cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     directory = procedural.generate_model(category, record, cache)
     procedural.write_split_info(task, split, cache, version)
-    info = procedural.split_info(task, split, version)[model_id]
+    info = procedural.model_info(task, split, model_id, version)
     return ObjectModel(model_id, category, directory / procedural.URDF_NAME, 1.0, info)
 
 

@@ -181,13 +181,80 @@ def split_model_ids(task: str, split: str, version=None) -> list[str]:
 
 
 def find_record(task: str, split: str, model_id: str, version=None) -> dict:
+    """A split's record, or a generator draw beyond the split (see `draw_record`) named by its model id."""
     records = split_records(task, split, version)
     for record in records:
         if record["model_id"] == model_id:
             return record
+    index = draw_index(task, split, model_id, version)
+    if index is not None and index >= len(records):
+        return draw_record(task, split, index, version)
     ids = [r["model_id"] for r in records]
     raise ValueError(f"unknown model id {model_id!r} for {task_name(task)}/{split} (splits version "
-                     f"{check_version(version)}); valid ids: {ids[0]} .. {ids[-1]} ({len(ids)} models)")
+                     f"{check_version(version)}); valid ids: {ids[0]} .. {ids[-1]} ({len(ids)} models), or generator "
+                     f"draws {model_id_for(category_of(task), split, len(ids), version)} and on")
+
+
+# ------------------------------------------------------------------------------------------ generator draws
+#
+# A split holds the first SPLIT_SIZES[split] draws of its generator schedule; the same generator, seeds and
+# variation schedule continue at further indices. Index ranges have fixed roles, so that no object is both
+# trained on and validated on: the train split's draws up to TRAIN_DRAWS_STOP are more train objects (train
+# variations only) for demos; VALIDATION_DRAWS of either split are unseen objects for validation; indices from
+# RESERVED_DRAWS_FROM on are kept for checks made outside the kit (the loader resolves them, the kit's tools
+# refuse them).
+TRAIN_DRAWS_STOP = 300
+VALIDATION_DRAWS = (300, 700)
+RESERVED_DRAWS_FROM = 700
+DRAW_PURPOSES = ("demos", "validation")
+
+
+def draw_record(task: str, split: str, index: int, version=None) -> dict:
+    """Draw `index` of a split's generator schedule: the split's own record when the split holds it."""
+    records = split_records(task, check_split(split), version)
+    if 0 <= index < len(records):
+        return records[index]
+    if index < 0:
+        raise ValueError(f"generator draw indices start at 0, got {index}")
+    return sample_record(category_of(task), split, index, version)
+
+
+def draw_index(task: str, split: str, model_id: str, version=None) -> int | None:
+    """The draw index a model id names (<prefix>-<split>-<index>), None for an id of another form."""
+    head = f"{generator_of(category_of(task), version).prefix}-{split}-"
+    tail = model_id[len(head):] if model_id.startswith(head) else ""
+    return int(tail) if tail.isdigit() else None
+
+
+def parse_draw_range(text: str) -> tuple[int, int]:
+    """"300-339" -> (300, 340): inclusive on the command line, half-open inside."""
+    try:
+        lo, hi = (int(part) for part in str(text).split("-"))
+    except ValueError:
+        raise ValueError(f"a draw range is FIRST-LAST (e.g. 300-339), got {text!r}") from None
+    if hi < lo:
+        raise ValueError(f"draw range {text!r} ends before it starts")
+    return lo, hi + 1
+
+
+def check_draw_range(split: str, start: int, stop: int, purpose: str) -> None:
+    """Refuse draws outside the range a purpose may use (module comment above)."""
+    check_split(split)
+    if purpose not in DRAW_PURPOSES:
+        raise ValueError(f"unknown draw purpose {purpose!r}; valid: {list(DRAW_PURPOSES)}")
+    if stop > RESERVED_DRAWS_FROM:
+        raise ValueError(f"draws {start}..{stop - 1}: indices {RESERVED_DRAWS_FROM} and above are reserved for checks "
+                         "made outside the kit")
+    if purpose == "demos" and (split != "train" or stop > TRAIN_DRAWS_STOP or start < 0):
+        raise ValueError(f"demo objects are train split draws 0..{TRAIN_DRAWS_STOP - 1}, got {split} "
+                         f"{start}..{stop - 1}")
+    lo, hi = VALIDATION_DRAWS
+    if purpose == "validation" and (start < lo or stop > hi):
+        raise ValueError(f"validation objects are draws {lo}..{hi - 1} of a split, got {start}..{stop - 1}")
+
+
+def draw_model_ids(task: str, split: str, start: int, stop: int, version=None) -> list[str]:
+    return [model_id_for(category_of(task), split, i, version) for i in range(start, stop)]
 
 
 # ------------------------------------------------------------------------------------------ building & info
@@ -219,6 +286,15 @@ def _split_info_text(task: str, split: str, version: int) -> str:
 
 def split_info(task: str, split: str, version=None) -> dict:
     return json.loads(_split_info_text(task_name(task), check_split(split), check_version(version)))
+
+
+def model_info(task: str, split: str, model_id: str, version=None) -> dict:
+    """The info entry of one model: a split's (from its cached info text) or a generator draw's."""
+    info = split_info(task, split, version)
+    if model_id in info:
+        return info[model_id]
+    record = find_record(task, split, model_id, version)
+    return json.loads(json.dumps(build_record(category_of(task), record)[1]))
 
 
 # ------------------------------------------------------------------------------------------ cache
