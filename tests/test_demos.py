@@ -91,3 +91,18 @@ def test_demo_levels_never_overlap_evaluation_levels():
     for base, n, name in ((6000, 1, "validation"), (5990, 20, "validation"), (8990, 20, "reserved")):
         with pytest.raises(SystemExit, match=name):
             generate_demos.check_levels(base, n)
+
+
+def test_demo_objects_and_robot_are_recorded_and_a_resume_must_keep_them(tmp_path):
+    assert generate_demos.demo_draws(None) is None and generate_demos.demo_draws("30-299") == [30, 300]
+    for bad in ("300-310", "0-700"):  # validation and reserved draws never become demos
+        with pytest.raises(SystemExit, match="train split draws|reserved"):
+            generate_demos.demo_draws(bad)
+    index = generate_demos.load_index(tmp_path / "trajectories.json", ENV)
+    assert generate_demos.index_world(index) == (None, "mani_skill3")  # a folder from before the robot was recorded
+    index.update(tried_levels=[generate_demos.DEMO_LEVEL_BASE], object_draws=[30, 60], arm_dynamics="2021")
+    (tmp_path / "trajectories.json").write_text(json.dumps(index))
+    assert generate_demos.index_world(index) == ((30, 60), "2021")
+    for other in (dict(object_draws=None), dict(object_draws="30-59", arm_dynamics="mani_skill3")):
+        with pytest.raises(SystemExit, match="resume with the same values"):
+            generate_demos.generate(args(tmp_path, convert=False, **other))

@@ -205,6 +205,11 @@ def generate(args) -> None:
         raise SystemExit(f"{index_path} was made with --object-draws {index_world(index)[0]} --arm-dynamics "
                          f"{index_world(index)[1]}; resume with the same values")
     index["object_draws"], index["arm_dynamics"] = draws, args.arm_dynamics
+    index["env_info"]["env_kwargs"]["arm_dynamics"] = args.arm_dynamics  # what a replay needs to make the same env
+    if draws:
+        from maniskill2021.objects import procedural
+
+        index["env_info"]["env_kwargs"]["model_ids"] = procedural.draw_model_ids(args.env, "train", *draws)
     jobs = [(args.env, lv, args.policy, args.noise, learner, args.beta, args.samples, world) for lv in levels]
     results = map_jobs(rollout, jobs, args)
     samples = SampleFile(args.out / "samples.h5", args.env, world[1]) if args.samples else None

@@ -5,6 +5,7 @@
     python tools/make_objects.py --task PushChair --split test --cache-dir /tmp/objects --force
     python tools/make_objects.py --splits-version 2      # the second-generation object set
     python tools/make_objects.py --write-splits --splits-version 2   # re-sample maniskill2021/objects/splits_v2.json
+    python tools/make_objects.py --draws 300-339          # unseen objects: generator draws 300-339 of each split
 
 Models already in the cache with the same params and generator version are kept unless --force is given.
 """
@@ -32,9 +33,22 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--force", action="store_true", help="rewrite models even if the cached copy is current")
     parser.add_argument("--splits-version", type=int, default=procedural.DEFAULT_SPLITS_VERSION,
                         choices=procedural.SPLITS_VERSIONS, help="which versioned object set (splits_v<N>.json)")
+    parser.add_argument("--draws", default=None, metavar="FIRST-LAST",
+                        help="build generator draws FIRST..LAST of each split's schedule instead of the splits' models "
+                             "(30-299 of train: demo objects; 300-699: validation objects)")
     parser.add_argument("--write-splits", action="store_true",
                         help="re-sample that version's params into maniskill2021/objects/splits_v<N>.json first")
     return parser.parse_args(argv)
+
+
+def records(task: str, split: str, args) -> list[dict]:
+    """The split's records, or its generator draws --draws (checked against the ranges the kit's tools may use)."""
+    if args.draws is None:
+        return procedural.split_records(task, split, args.splits_version)
+    start, stop = procedural.parse_draw_range(args.draws)
+    purpose = "validation" if start >= procedural.VALIDATION_DRAWS[0] else "demos"
+    procedural.check_draw_range(split, start, stop, purpose)
+    return [procedural.draw_record(task, split, i, args.splits_version) for i in range(start, stop)]
 
 
 def directory_size(path: Path) -> int:
@@ -48,8 +62,10 @@ def main(argv=None) -> int:
     cache = (args.cache_dir or default_cache_dir()).expanduser().resolve()
     if args.write_splits:
         print(f"wrote {procedural.write_splits(args.splits_version)}")
-    jobs = [(task, split, record) for task in tasks for split in splits
-            for record in procedural.split_records(task, split, args.splits_version)]
+    try:
+        jobs = [(task, split, record) for task in tasks for split in splits for record in records(task, split, args)]
+    except ValueError as err:
+        raise SystemExit(f"error: {err}") from None
     start = time.perf_counter()
     for task, _split, record in tqdm(jobs, desc="objects", unit="model"):
         procedural.generate_model(category_of(task), record, cache, force=args.force)
