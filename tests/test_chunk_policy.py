@@ -1,6 +1,7 @@
 """The chunk policies: observation frames, the plan space (Cartesian arm head, binary fingers), chunk labels and
 temporal ensembling, the frame-mixing network's invariance, resumable training, and the ensemble built on them."""
 import json
+import shutil
 from pathlib import Path
 
 import h5py
@@ -489,42 +490,13 @@ def test_dt_member_starts_from_its_il_and_the_ensemble_runs_both(tmp_path):
     assert np.isfinite(policy.act(obs)).all()
     with pytest.raises(SystemExit, match="not a member setting"):
         train_policy.settings_of({"settings": {}}, ["chunk_size=3"])
-    # a manifest that mixes chunk members with the single-step networks cannot be averaged
-    from submission.learned.checkpoints import save_member
-    from submission.learned.networks import ILConfig, ILNet
-
-    single_step = ILConfig(agent_dim=agent_layout(DOOR).dim, action_dim=13, n_masks=3, n_arms=1, embed=8, width=16)
-    save_member(ILNet(single_step), "il", single_step.to_dict(), DOOR, weights, "single_step.pt", {})
-    with pytest.raises(WeightsError, match="mix chunk and single-step"):
+    # a member of the retired single-step form is refused by name, not loaded into the wrong network
+    manifest = json.loads((weights / "manifest.json").read_text())
+    old = dict(manifest["members"][0], file="single_step.pt", config={"agent_dim": 38, "embed": 8, "width": 16})
+    shutil.copy2(weights / manifest["members"][0]["file"], weights / "single_step.pt")
+    (weights / "manifest.json").write_text(json.dumps({"members": manifest["members"] + [old]}))
+    with pytest.raises(WeightsError, match="single_step.pt.*single-step"):
         EnsemblePolicy(DOOR, weights_dir=weights)
-
-
-def test_recipe_demo_sets_default_to_the_task_folder_and_may_not_share_levels():
-    from tools.train_policy import demo_sets, recipe_samples
-
-    one = {"env_id": DOOR, "demos": {"episodes": 250, "level_base": 5000, "noise": 0.0}}
-    assert demo_sets(one) == [{"episodes": 250, "level_base": 5000, "noise": 0.0, "out": f"demos/{DOOR}"}]
-    clean = {"out": "demos/a", "episodes": 250, "level_base": 5000, "noise": 0.0}
-    dart = {"out": "demos/b", "episodes": 250, "level_base": 8000, "noise": 0.05}
-    two = {"env_id": DOOR, "demos": [clean, dart]}
-    assert [p.relative_to(ROOT).as_posix() for p in recipe_samples(two)] == ["demos/a/samples.h5", "demos/b/samples.h5"]
-    with pytest.raises(SystemExit, match="share levels"):
-        demo_sets({"env_id": DOOR, "demos": [clean, dict(dart, level_base=5200)]})
-    with pytest.raises(SystemExit, match="lacks"):
-        demo_sets({"env_id": DOOR, "demos": [{"out": "demos/a", "episodes": 3}]})
-
-
-def test_every_shipped_recipe_names_its_demo_sets_and_members():
-    from tools.train_policy import demo_sets
-
-    for path in sorted((ROOT / "weights" / "recipes").glob("*.json")):
-        recipe = json.loads(path.read_text())
-        assert path.stem == recipe["env_id"]
-        assert demo_sets(recipe)
-        members = recipe["members"]
-        assert members and [m["kind"] for m in members] == ["il", "dt"] * (len(members) // 2)
-        for il, dt in zip(members[::2], members[1::2]):  # each DT starts from the IL before it
-            assert dt["init"] == il["file"]
 
 
 def test_manifest_dataset_paths_read_from_the_project_root():

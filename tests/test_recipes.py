@@ -6,17 +6,13 @@ from pathlib import Path
 
 import pytest
 
-from spec2021 import task_spec
+from spec2021 import TASKS, task_spec
 from submission.learned.checkpoints import WEIGHTS_DIR, read_manifest
 from tools.train_policy import demo_arguments, demo_sets, recipe_digest
 
 ROOT = Path(__file__).resolve().parents[1]
 RECIPES = ROOT / "weights" / "recipes"
-# The first recipe's MoveBucket members (single-step nets, no recipe entry) ship until the chunk members of
-# weights/recipes/MoveBucket-v0.json replace them; every other member must match its recipe.
-FIRST_RECIPE_MEMBERS = {"movebucket_il_s0.pt", "movebucket_dt_s0.pt"}
-
-SHIPPED = [e for e in read_manifest(WEIGHTS_DIR)["members"] if e["file"] not in FIRST_RECIPE_MEMBERS]
+SHIPPED = read_manifest(WEIGHTS_DIR)["members"]
 
 
 def recipe_of(task: str) -> dict:
@@ -37,8 +33,36 @@ def test_a_shipped_member_is_its_recipe_entry(entry):
 
 @pytest.mark.parametrize("task", sorted({e["task"] for e in SHIPPED}))
 def test_a_recipe_lists_exactly_the_shipped_members(task):
+    assert task in {spec.name for spec in TASKS.values()}
     shipped = {e["file"] for e in read_manifest(WEIGHTS_DIR)["members"] if e["task"] == task}
     assert {m["file"] for m in recipe_of(task)["members"]} == shipped
+
+
+def test_recipe_demo_sets_default_to_the_task_folder_and_may_not_share_levels():
+    from tools.train_policy import DEMO_SET_DEFAULTS, recipe_samples
+
+    one = {"env_id": "OpenCabinetDoor-v0", "demos": {"episodes": 250, "level_base": 5000, "noise": 0.0}}
+    assert demo_sets(one) == [{"episodes": 250, "level_base": 5000, "noise": 0.0, "out": "demos/OpenCabinetDoor-v0",
+                               **DEMO_SET_DEFAULTS}]
+    clean = {"out": "demos/a", "episodes": 250, "level_base": 5000, "noise": 0.0}
+    dart = {"out": "demos/b", "episodes": 250, "level_base": 8000, "noise": 0.05}
+    two = {"env_id": "OpenCabinetDoor-v0", "demos": [clean, dart]}
+    assert [p.relative_to(ROOT).as_posix() for p in recipe_samples(two)] == ["demos/a/samples.h5", "demos/b/samples.h5"]
+    with pytest.raises(SystemExit, match="share levels"):
+        demo_sets({"env_id": "OpenCabinetDoor-v0", "demos": [clean, dict(dart, level_base=5200)]})
+    with pytest.raises(SystemExit, match="lacks"):
+        demo_sets({"env_id": "OpenCabinetDoor-v0", "demos": [{"out": "demos/a", "episodes": 3}]})
+
+
+def test_every_shipped_recipe_names_its_demo_sets_and_members():
+    for path in sorted((ROOT / "weights" / "recipes").glob("*.json")):
+        recipe = json.loads(path.read_text())
+        assert path.stem == recipe["env_id"]
+        assert demo_sets(recipe)
+        members = recipe["members"]
+        assert members and [m["kind"] for m in members] == ["il", "dt"] * (len(members) // 2)
+        for il, dt in zip(members[::2], members[1::2]):  # each DT starts from the IL before it
+            assert dt["init"] == il["file"]
 
 
 RECIPE = {"env_id": "PushChair-v0",

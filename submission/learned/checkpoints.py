@@ -16,8 +16,6 @@ import torch
 
 from spec2021 import task_name
 
-from .networks import DTConfig, DTNet, ILConfig, ILNet
-
 # MS2021_WEIGHTS points the learned policies at another weights folder (its own manifest.json) without copying
 WEIGHTS_DIR = Path(os.environ.get("MS2021_WEIGHTS") or Path(__file__).resolve().parents[2] / "weights")
 MANIFEST = "manifest.json"
@@ -68,19 +66,15 @@ def write_entry(weights_dir: Path, entry: dict) -> None:
 
 
 def build_network(kind: str, config: dict):
-    if config.get("arch") == "chunk":  # the frame-mixing chunk members (chunked.py)
-        from .chunked import ChunkConfig, ChunkDTConfig, ChunkDTNet, ChunkILNet
+    """The chunk member (chunked.py) of a manifest entry's kind and config."""
+    from .chunked import ChunkConfig, ChunkDTConfig, ChunkDTNet, ChunkILNet
 
-        if kind == "il":
-            return ChunkILNet(ChunkConfig.from_dict(config))
-        if kind == "dt":
-            return ChunkDTNet(ChunkDTConfig.from_dict(config))
-    if kind == "il":
-        return ILNet(ILConfig(**config))
-    if kind == "dt":
-        # fields a config predates take DTConfig's defaults (they keep the behaviour the old checkpoint had)
-        return DTNet(DTConfig(il=ILConfig(**config["il"]), **{k: v for k, v in config.items() if k != "il"}))
-    raise WeightsError(f"unknown member kind {kind!r}; expected one of {KINDS}")
+    if kind not in KINDS:
+        raise WeightsError(f"unknown member kind {kind!r}; expected one of {KINDS}")
+    if config.get("arch") != "chunk":
+        raise WeightsError("not a chunk member: the single-step networks of the first recipe are retired (git history "
+                           "has them); retrain with tools/train_policy.py")
+    return ChunkILNet(ChunkConfig.from_dict(config)) if kind == "il" else ChunkDTNet(ChunkDTConfig.from_dict(config))
 
 
 def load_member(entry: dict, task: str, weights_dir: Path = WEIGHTS_DIR):
@@ -92,7 +86,10 @@ def load_member(entry: dict, task: str, weights_dir: Path = WEIGHTS_DIR):
     digest = sha256_of(path)
     if digest != entry.get("sha256"):
         raise WeightsError(f"checkpoint {path}: sha256 {digest[:12]}... does not match the manifest's {str(entry.get('sha256'))[:12]}...")
-    net = build_network(entry["kind"], entry["config"])
+    try:
+        net = build_network(entry["kind"], entry["config"])
+    except WeightsError as err:
+        raise WeightsError(f"checkpoint {path}: {err}") from None
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
         net.load_state_dict(state)

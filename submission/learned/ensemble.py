@@ -1,9 +1,8 @@
 """The learned policy: late fusion of the IL and DT members listed in weights/manifest.json.
 
-Chunk members (chunked.py) each predict the next steps' plan rows; the members' predictions are averaged, and
+Each member (chunked.py) predicts the next steps' plan rows; the members' predictions are averaged, and
 overlapping predictions for the current step are averaged again over time (temporal ensembling) before the
-row becomes a 2021 action. Members of the first form (networks.py) predict one action, averaged over members.
-A task's members must all be of one form and, for chunk members, predict in one plan space.
+row becomes a 2021 action. A task's members must predict in one plan space.
 
 Members record the robot their demos came from. Those trained on the robot without joint friction learned
 commands that assume none, so on the 2021 robot their actions get the friction added (submission/friction.py),
@@ -47,14 +46,13 @@ class EnsemblePolicy:
             which = "" if kinds is None else f" of kind {'/'.join(kinds)}"
             raise WeightsError(f"{Path(weights_dir) / 'manifest.json'} lists no members{which} for {self.task}")
         self.members = [(e, load_member(e, self.task, weights_dir)) for e in entries]
-        self.chunked = check_compatible(self.members, weights_dir)
+        check_compatible(self.members, weights_dir)
         self.add_friction = demo_robot(entries) == FRICTIONLESS_ROBOT
         self.yaw_index = agent_layout(self.task).base_yaw
-        if self.chunked:
-            cfg = chunk_config(self.members[0][1])
-            self.plan, self.ensemble = cfg.plan, TemporalEnsemble(cfg.chunk)
-            self.frame_sets = [chunk_config(net).frame_set for _, net in self.members]
-            self.mask_names = mask_names(env_name)
+        cfg = chunk_config(self.members[0][1])
+        self.plan, self.ensemble = cfg.plan, TemporalEnsemble(cfg.chunk)
+        self.frame_sets = [chunk_config(net).frame_set for _, net in self.members]
+        self.mask_names = mask_names(env_name)
         self.seed = seed
         self.reset()
 
@@ -64,8 +62,7 @@ class EnsemblePolicy:
         # instead of re-running the point network over the whole window.
         self.feature_history = [deque(maxlen=e["config"]["context"]) if e["kind"] == "dt" else None
                                 for e, _ in self.members]
-        if self.chunked:
-            self.ensemble.reset()
+        self.ensemble.reset()
 
     def act(self, obs) -> np.ndarray:
         action = self.members_action(obs)
@@ -78,19 +75,6 @@ class EnsemblePolicy:
     def members_action(self, obs) -> np.ndarray:
         """The members' fused action, as they learned it."""
         sample = sample_observation(obs, self.env_name, self.rng)
-        if self.chunked:
-            return self.act_chunked(sample)
-        batch = to_batch(sample)
-        actions = []
-        for (entry, net), history in zip(self.members, self.feature_history):
-            if entry["kind"] == "il":
-                actions.append(net(*batch)[0])
-            else:
-                history.append(net.il.features(*batch)[0])
-                actions.append(net.from_features(torch.stack(list(history))[None])[0, -1])
-        return torch.stack(actions).mean(0).numpy().astype(np.float32)
-
-    def act_chunked(self, sample: dict) -> np.ndarray:
         points = to_batch(sample)
         inputs = {fs: points + [torch.from_numpy(observation_frames(sample, self.mask_names, self.env_name, fs))[None]]
                   for fs in dict.fromkeys(self.frame_sets)}  # members may see different frames of one observation
@@ -127,16 +111,10 @@ def chunk_config(net):
     return net.cfg if hasattr(net.cfg, "chunk") else net.cfg.il
 
 
-def check_compatible(members: list, weights_dir) -> bool:
-    """True when the members are chunk members predicting in one plan space; an error naming the files when
-    the manifest mixes forms or plan spaces (their actions cannot be averaged). Their inputs may differ: each
-    member sees the observation in its own frame set."""
-    chunked = [e.get("config", {}).get("arch") == "chunk" for e, _ in members]
-    files = [e["file"] for e, _ in members]
-    if any(chunked) and not all(chunked):
-        raise WeightsError(f"{weights_dir}: members {files} mix chunk and single-step networks; disable one form")
-    if all(chunked):
-        spaces = {(chunk_config(n).plan, chunk_config(n).chunk) for _, n in members}
-        if len(spaces) > 1:
-            raise WeightsError(f"{weights_dir}: members {files} predict in different plan spaces {sorted(map(str, spaces))}")
-    return all(chunked)
+def check_compatible(members: list, weights_dir) -> None:
+    """An error naming the files when the members predict in different plan spaces (their actions cannot be
+    averaged). Their inputs may differ: each member sees the observation in its own frame set."""
+    spaces = {(chunk_config(n).plan, chunk_config(n).chunk) for _, n in members}
+    if len(spaces) > 1:
+        files = [e["file"] for e, _ in members]
+        raise WeightsError(f"{weights_dir}: members {files} predict in different plan spaces {sorted(map(str, spaces))}")

@@ -1,4 +1,5 @@
-"""Shared by train_il.py and train_dt.py: the demo sample file, episode-level validation split, the loop.
+"""What tools/train_policy.py trains from: the demo sample files, episode-level validation split, the training-time
+augmentations, the per-row chunk targets and the resumable loop.
 
 Sample file (written by generate_demos.py --convert): HDF5 with xyz (M,1200,3) f16, rgb (M,1200,3) u8,
 seg (M,1200,K) bool, valid (M,1200) bool, agent (M,A) f32, action (M,D) f32, episode (M,) i32, t (M,) i32,
@@ -161,31 +162,10 @@ def slide_object(xyz: torch.Tensor, seg: torch.Tensor, valid: torch.Tensor, fixe
     return torch.where(move.unsqueeze(-1), xyz + shift[:, None], xyz)
 
 
-def lookahead_fingers(action: np.ndarray, episode: np.ndarray, t: np.ndarray, finger_dims: list[int], k: int) -> np.ndarray:
-    """Finger labels taken k steps ahead within each episode (the last step's beyond the end).
-
-    The HRM waits, stationary, for a few steps at the handle and then closes the fingers on one step: that step
-    looks like the waiting ones, so a cloned policy learns to wait forever. Labelling fingers with the command
-    k steps ahead makes "at the handle, fingers open, still" mean "close"; arm and base labels are unchanged.
-    """
-    if k <= 0:
-        return action
-    out = action.copy()
-    for e in np.unique(episode):
-        rows = np.flatnonzero(episode == e)
-        rows = rows[np.argsort(t[rows])]
-        ahead = rows[np.minimum(np.arange(len(rows)) + k, len(rows) - 1)]
-        out[np.ix_(rows, finger_dims)] = action[np.ix_(ahead, finger_dims)]
-    return out
-
-
-def load_samples(paths, finger_lookahead: int = 0) -> Samples:
-    """One or more sample files of one task in memory (e.g. the HRM demos plus DAgger rounds); episode ids are
-    renumbered so they stay distinct across files. Finger labels are taken `finger_lookahead` steps ahead (see
-    lookahead_fingers). The digest fingerprints the files as stored."""
+def load_samples(paths) -> Samples:
+    """One or more sample files of one task in memory (e.g. clean and DART demos, DAgger rounds); episode ids are
+    renumbered so they stay distinct across files. The digest fingerprints the files as stored."""
     import h5py
-
-    from spec2021 import action_layout
 
     paths = [Path(paths)] if isinstance(paths, (str, Path)) else [Path(p) for p in paths]
     if not paths:
@@ -209,20 +189,7 @@ def load_samples(paths, finger_lookahead: int = 0) -> Samples:
         part["episode"] = part["episode"].astype(np.int64) + offset
         offset = int(part["episode"].max()) + 1 if len(part["episode"]) else offset
     arrays = {k: np.concatenate([part[k] for part in parts]) for k in parts[0]}
-    arrays["action"] = lookahead_fingers(arrays["action"], arrays["episode"], arrays["t"],
-                                         action_layout(env_ids[0]).finger_dims, finger_lookahead)
     return Samples(arrays, env_ids[0], h.hexdigest(), robots[0])
-
-
-def load_il_member(file: str, task: str, weights_dir: Path):
-    """(manifest entry, network) of the IL member `file` of `task` in `weights_dir`: what the DT starts from and
-    what `train_il.py --init` fine-tunes. Exits with a message naming the manifest when there is none."""
-    from submission.learned.checkpoints import load_member, members_for
-
-    entry = next((m for m in members_for(task, weights_dir) if m["file"] == file), None)
-    if entry is None or entry["kind"] != "il":
-        raise SystemExit(f"no IL member {file!r} for {task} in {weights_dir}/manifest.json")
-    return entry, load_member(entry, task, weights_dir)
 
 
 def split_episodes(episode: np.ndarray, val_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -287,31 +254,6 @@ def train_step(net, opt, sched, train_loss_fn, clip: float) -> torch.Tensor:
         sched.step()
     return loss
 
-
-def fit(net, opt, train_loss_fn, val_loss_fn, iters: int, eval_every: int, desc: str, sched=None, clip: float = 1.0):
-    """The loop both trainers share: step, clip, evaluate every `eval_every`, keep the best state.
-
-    `train_loss_fn()` returns the loss of a fresh training batch; `val_loss_fn()` the validation loss or None.
-    Returns (history, best score, best state dict); the score is the validation loss, or the training loss
-    when there is no validation set.
-    """
-    from tqdm import trange
-
-    history, best, best_state, timer = [], float("inf"), None, Timer()
-    for it in trange(1, iters + 1, desc=desc):
-        loss = train_step(net, opt, sched, train_loss_fn, clip)
-        if it % eval_every == 0 or it == iters:
-            net.eval()
-            with torch.no_grad():
-                val = val_loss_fn()
-            history.append({"iter": it, "train_loss": float(loss.detach()), "val_loss": val, "seconds": timer()})
-            score = val if val is not None else float(loss.detach())
-            if score < best:
-                best, best_state = score, state_copy(net)
-    return history, best, best_state
-
-
-# ---- chunk policies (submission/learned/chunked.py) ----
 
 @dataclass
 class ChunkData:
@@ -389,10 +331,11 @@ def save_training_state(path: Path, state: dict) -> None:
 def fit_resumable(net, opt, sched, train_loss_fn, val_loss_fn, iters: int, eval_every: int, checkpoint: Path,
                   resume: bool, rng: np.random.RandomState, desc: str, clip: float = 1.0,
                   stop_after: float | None = None):
-    """The chunk trainers' loop: like `fit`, and every `eval_every` iterations the whole training state (network,
-    optimizer, schedule, sampling RNG, history, best state) goes to `checkpoint`; with `resume` a run continues
-    from there, so a training can span several runs that end its process. `stop_after` (seconds) ends this run at
-    the first checkpoint past that time. Returns (history, best score, best state, finished)."""
+    """The training loop: step, clip gradients, and every `eval_every` iterations evaluate, keep the best state and
+    write the whole training state (network, optimizer, schedule, sampling RNG, history, best state) to
+    `checkpoint`; with `resume` a run continues from there, so a training can span several runs that end its
+    process. `stop_after` (seconds) ends this run at the first checkpoint past that time. Returns (history, best
+    score, best state, finished)."""
     from tqdm import trange
 
     history, best, best_state, start, timer = [], float("inf"), None, 0, Timer()
