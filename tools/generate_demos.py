@@ -167,11 +167,9 @@ def demo_draws(text: str | None) -> list[int] | None:
     from maniskill2021.objects import procedural
 
     try:
-        start, stop = procedural.parse_draw_range(text)
-        procedural.check_draw_range("train", start, stop, "demos")
+        return list(procedural.checked_draw_range(text, ["train"], "demos"))
     except ValueError as err:
         raise SystemExit(str(err)) from None
-    return [start, stop]
 
 
 def load_index(path: Path, env_id: str) -> dict:
@@ -200,7 +198,7 @@ def generate(args) -> None:
             raise SystemExit(f"{index_path} was made with --{key} {index[key]}; resume with the same value")
         index[key] = value
     draws = demo_draws(args.object_draws)
-    world = (tuple(draws) if draws else None, args.arm_dynamics)
+    world = index_world({"object_draws": draws, "arm_dynamics": args.arm_dynamics})
     if index["tried_levels"] and index_world(index) != world:
         raise SystemExit(f"{index_path} was made with --object-draws {index_world(index)[0]} --arm-dynamics "
                          f"{index_world(index)[1]}; resume with the same values")

@@ -127,10 +127,7 @@ def validation_draws(text: str | None, splits: list[str], objects: str) -> list[
 
     if not objects.startswith("procedural"):
         raise ValueError("--object-draws draws from the procedural generators: not with --objects partnet")
-    start, stop = procedural.parse_draw_range(text)
-    for split in splits:
-        procedural.check_draw_range(split, start, stop, "validation")
-    return [start, stop]
+    return list(procedural.checked_draw_range(text, splits, "validation"))
 
 
 def run_backend(args, todo: list, config: dict, limits, record) -> None:

@@ -45,9 +45,9 @@ def records(task: str, split: str, args) -> list[dict]:
     """The split's records, or its generator draws --draws (checked against the ranges the kit's tools may use)."""
     if args.draws is None:
         return procedural.split_records(task, split, args.splits_version)
-    start, stop = procedural.parse_draw_range(args.draws)
+    start, _ = procedural.parse_draw_range(args.draws)
     purpose = "validation" if start >= procedural.VALIDATION_DRAWS[0] else "demos"
-    procedural.check_draw_range(split, start, stop, purpose)
+    start, stop = procedural.checked_draw_range(args.draws, [split], purpose)
     return [procedural.draw_record(task, split, i, args.splits_version) for i in range(start, stop)]
 
 

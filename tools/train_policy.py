@@ -101,6 +101,7 @@ def parse_value(text: str, like):
     return type(like)(text)
 
 
+DEMO_SET_KEYS = {"out", "episodes", "level_base", "noise"}
 DEMO_SET_DEFAULTS = {"arm_dynamics": "2021", "object_draws": None, "learner": None, "beta": 0.0}
 """What a recipe's demo set may leave out: demos on the 2021 robot, on the train split's own models (else
 "object_draws": [first, last] of the train split's generator schedule), driven by the HRM (else "learner": a
@@ -115,8 +116,8 @@ def demo_sets(recipe: dict) -> list[dict]:
     if isinstance(sets, dict):
         sets = [dict(sets, out=f"demos/{recipe['env_id']}")]
     for s in sets:
-        missing = {"out", "episodes", "level_base", "noise"} - set(s)
-        unknown = set(s) - {"out", "episodes", "level_base", "noise"} - set(DEMO_SET_DEFAULTS)
+        missing = DEMO_SET_KEYS - set(s)
+        unknown = set(s) - DEMO_SET_KEYS - set(DEMO_SET_DEFAULTS)
         if missing or unknown:
             raise SystemExit(f"recipe {recipe['env_id']}: a demo set lacks {sorted(missing)} / has unknown keys "
                              f"{sorted(unknown)}: {s}")

@@ -6,8 +6,11 @@ member sets are chosen so that the evaluator's levels stay a held-out measure. D
 SPLIT_LEVEL_BASE = {"train": 1000, "test": 2000}
 VALIDATION_LEVEL_BASE = {"train": 6000, "test": 6500}
 LEVEL_SETS = {"evaluator": SPLIT_LEVEL_BASE, "validation": VALIDATION_LEVEL_BASE}
-VALIDATION_LEVELS = (6000, 7000)  # half-open: no demo set may use them
-LEVELS_PER_SPLIT = 500  # room per split in either set (validation test levels start 500 after train)
+LEVELS_PER_SPLIT = {"evaluator": 1000, "validation": 500}  # room per split before the next split's base
+# half-open ranges no demo set may use
+EVALUATOR_LEVELS = (min(SPLIT_LEVEL_BASE.values()), max(SPLIT_LEVEL_BASE.values()) + LEVELS_PER_SPLIT["evaluator"])
+VALIDATION_LEVELS = (min(VALIDATION_LEVEL_BASE.values()),
+                     max(VALIDATION_LEVEL_BASE.values()) + LEVELS_PER_SPLIT["validation"])
 
 RESERVED_LEVELS_FROM = 9000  # levels from here on are kept for checks made outside the kit
 
@@ -25,8 +28,9 @@ def levels_for(split: str, n: int, offset: int = 0, level_set: str = "evaluator"
         raise ValueError(f"unknown split {split!r}; expected one of {list(bases)}")
     if n < 1:
         raise ValueError(f"need at least one episode per split, got {n}")
-    if level_set != "evaluator" and (offset or n > LEVELS_PER_SPLIT):
-        raise ValueError(f"the {level_set} levels take no offset and at most {LEVELS_PER_SPLIT} episodes per split")
+    if level_set != "evaluator" and (offset or n > LEVELS_PER_SPLIT[level_set]):
+        raise ValueError(f"the {level_set} levels take no offset and at most {LEVELS_PER_SPLIT[level_set]} episodes "
+                         "per split")
     levels = [bases[split] + offset + i for i in range(n)]
     if levels[0] < 0 or levels[-1] >= RESERVED_LEVELS_FROM:
         raise ValueError(f"levels {levels[0]}..{levels[-1]} leave 0..{RESERVED_LEVELS_FROM - 1}: levels "
@@ -37,7 +41,7 @@ def levels_for(split: str, n: int, offset: int = 0, level_set: str = "evaluator"
 def demo_level_conflict(first: int, count: int) -> str | None:
     """Why levels first..first+count-1 may not hold demos (evaluator, validation or reserved levels), else None."""
     last = first + count - 1
-    taken = [(min(SPLIT_LEVEL_BASE.values()), max(SPLIT_LEVEL_BASE.values()) + 1000, "the evaluation levels"),
+    taken = [(*EVALUATOR_LEVELS, "the evaluation levels"),
              (*VALIDATION_LEVELS, "the validation levels"),
              (RESERVED_LEVELS_FROM, float("inf"), "the levels reserved for checks made outside the kit")]
     for lo, hi, name in taken:

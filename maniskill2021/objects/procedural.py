@@ -253,6 +253,15 @@ def check_draw_range(split: str, start: int, stop: int, purpose: str) -> None:
         raise ValueError(f"validation objects are draws {lo}..{hi - 1} of a split, got {start}..{stop - 1}")
 
 
+def checked_draw_range(text: str, splits, purpose: str) -> tuple[int, int]:
+    """A FIRST-LAST draw range of the command line as [start, stop), refused unless every split may use it for
+    `purpose`."""
+    start, stop = parse_draw_range(text)
+    for split in splits:
+        check_draw_range(split, start, stop, purpose)
+    return start, stop
+
+
 def draw_model_ids(task: str, split: str, start: int, stop: int, version=None) -> list[str]:
     return [model_id_for(category_of(task), split, i, version) for i in range(start, stop)]
 
