@@ -53,6 +53,11 @@ def test_tiny_run_writes_the_score_sheet_and_resumes(tmp_path):
     assert len(eps) == 1 and eps[0]["level"] == 1000 and eps[0]["steps"] == 3 and eps[0]["model_id"]
     assert {"level", "model_id", "success", "steps", "seconds"} <= set(eps[0])
     assert "MoveBucket Train" in (out / "results.md").read_text()
+    from maniskill2021.evaluation.report import procedural_family
+    assert eps[0]["object_family"] == procedural_family("MoveBucket-v0", "train", eps[0]["model_id"], 1)
+    # the failed episode's last camera pictures, shown on the score page
+    assert eps[0]["thumbnail"] == "thumbnails/MoveBucket-v0_train_1000.png" and (out / eps[0]["thumbnail"]).exists()
+    assert eps[0]["thumbnail"] in (out / "index.html").read_text()
     with open(out / "results.csv") as f:
         rows = list(csv.DictReader(f))
     assert rows[0]["env_id"] == "MoveBucket-v0" and rows[0]["episodes"] == "1"
@@ -140,6 +145,9 @@ def test_video_is_written_per_episode(tmp_path):
                             "--max-steps", "3", "--video", "--out", str(out)]) == 0
     video = out / "videos" / "PushChair-v0_test_2000.mp4"
     assert video.exists() and video.stat().st_size > 1000
+    episode = lines(out / "episodes.jsonl")[0]
+    assert (out / episode["thumbnail"]).exists()  # the last video frame
+    assert 'href="videos/PushChair-v0_test_2000.mp4"' in (out / "index.html").read_text()
 
 
 def test_comparison_table_has_one_row_per_run_in_leaderboard_order():

@@ -40,7 +40,7 @@ def test_compare_runs_by_object_names_layout_and_handle_styles_and_tells_same_po
     write_run(tmp_path / "run_a", episodes, config)
     write_run(tmp_path / "run_b", episodes[:1], config)
     assert compare_runs.main([str(tmp_path / "run_a"), str(tmp_path / "run_b"), "--by-object",
-                              "--out", str(tmp_path / "table.md")]) == 0
+                              "--out", str(tmp_path / "table.md"), "--html", str(tmp_path / "page")]) == 0
     text = (tmp_path / "table.md").read_text()
     assert text == capsys.readouterr().out
     styles = procedural.split_info(DOOR, "test", 1)[test["model_id"]]["target_links"]
@@ -48,7 +48,8 @@ def test_compare_runs_by_object_names_layout_and_handle_styles_and_tells_same_po
     assert f"| OpenCabinetDoor | test | {family} | 0/1 | - |" in text
     assert "| task | split | family | run_a | run_b |" in text  # both ran "ensemble": labelled by folder
     with pytest.raises(SystemExit, match="labels repeat"):
-        compare_runs.main([str(tmp_path / "run_a"), str(tmp_path / "run_b"), "--labels", "x", "x"])
+        compare_runs.main([str(tmp_path / "run_a"), str(tmp_path / "run_b"), "--labels", "x", "x",
+                           "--html", str(tmp_path / "page")])
     with pytest.raises(SystemExit, match="no episodes.jsonl"):
         (tmp_path / "run_b" / "episodes.jsonl").unlink()
-        compare_runs.main([str(tmp_path / "run_a"), str(tmp_path / "run_b"), "--by-object"])
+        compare_runs.main([str(tmp_path / "run_a"), str(tmp_path / "run_b"), "--by-object", "--html", str(tmp_path / "page")])

@@ -7,16 +7,20 @@
 --by-object adds a table of episodes solved per (task, split, object family): for the procedural objects a
 family is the layout and the handle styles of the model's target parts (e.g. "double_door, knob"), which tells
 whether a policy fails on a held-out layout or handle style; for other object sources it is the model id.
+
+It also writes a score report of the runs side by side, --html DIR/index.html (default results/compare/): the
+table, bar plots, success per family, decision times and every failed episode with its picture, linked
+relatively into the run folders (copy the results folder whole and the page still shows them).
 """
 from __future__ import annotations
 
 import argparse
 import json
 import sys
-from functools import lru_cache
 from pathlib import Path
 
-from maniskill2021.evaluation.report import comparison_table, family_table
+from maniskill2021.evaluation.page import RunView, write_page
+from maniskill2021.evaluation.report import comparison_table, family_namer, family_table
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -36,32 +40,14 @@ def load_episodes(folder: Path) -> list[dict]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
-@lru_cache(maxsize=None)  # one lookup per model, not per episode
-def procedural_family(task: str, split: str, model_id: str, version: int) -> str:
-    """"<layout>, <target handle styles>" of a procedural model."""
-    from maniskill2021.objects import procedural
-
-    record = procedural.find_record(task, split, model_id, version)
-    info = procedural.split_info(task, split, version).get(model_id, {})
-    styles = sorted({t["handle_style"] for t in info.get("target_links", []) if t.get("handle_style")})
-    return ", ".join([record["variation"]] + styles)
-
-
-def family_namer(summary: dict):
-    """family_of(episode) for the object source a run was evaluated on."""
-    config = summary.get("config", {})
-    if not str(config.get("objects", "procedural")).startswith("procedural"):
-        return lambda ep: ep["model_id"]
-    version = config.get("splits_version")
-    return lambda ep: procedural_family(ep["env_id"], ep["split"], ep["model_id"], version)
-
-
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("runs", type=Path, nargs="+")
     p.add_argument("--labels", nargs="+", default=None, help="row labels (default: each run's --policy)")
     p.add_argument("--out", type=Path, default=None, help="also write the table to this Markdown file")
     p.add_argument("--by-object", action="store_true", help="add episodes solved per object family")
+    p.add_argument("--html", type=Path, default=ROOT / "results" / "compare",
+                   help="folder for the side-by-side score report (index.html and its plots)")
     args = p.parse_args(argv)
     rows = [load_run(r) for r in args.runs]
     if args.labels:
@@ -73,16 +59,19 @@ def main(argv=None) -> int:
         if args.labels:
             raise SystemExit(f"--labels repeat: {args.labels}")
         rows = [(folder.name, summary) for folder, (_, summary) in zip(args.runs, rows)]
+    episodes = [load_episodes(folder) for folder in args.runs]
     counts = {k: v for _, s in rows for k, v in s.get("episodes", {}).items()}
     table = comparison_table(rows)
     note = f"\n\nEpisodes per split: {min(counts.values()) if counts else 0}-{max(counts.values()) if counts else 0}."
     if args.by_object:
-        namer = family_namer(rows[0][1])
-        families = family_table([(label, load_episodes(folder)) for folder, (label, _) in zip(args.runs, rows)], namer)
+        namer = family_namer(rows[0][1].get("config", {}))
+        families = family_table([(label, eps) for (label, _), eps in zip(rows, episodes)], namer)
         note += "\n\nEpisodes solved per object family (layout, target handle styles):\n\n" + families
     print(table + note)
     if args.out:
         args.out.write_text(table + note + "\n")
+    views = [RunView(label, folder, summary, eps) for folder, (label, summary), eps in zip(args.runs, rows, episodes)]
+    print(f"score report: {write_page(args.html, views)}", file=sys.stderr)  # stdout is the table alone
     return 0
 
 

@@ -16,8 +16,9 @@ time limit or exceeds the memory cap costs that episode (recorded as a crash or 
 `--workers 0` runs the entry in this process instead, unprotected, for debugging.
 
 Writes into --out: episodes.jsonl (one line per episode, appended as they finish; --resume skips those),
-results.csv, results.json (final_score, per_split, problems, ...), results.md, error.log, and with --video an
-MP4 per episode under videos/. Exits 1 when any episode errored, crashed or timed out (--allow-errors: 0).
+results.csv, results.json (final_score, per_split, problems, ...), results.md, error.log, index.html (the score
+report: the table, plots, success per object family, and every failed episode with its last frame under
+thumbnails/), and with --video an MP4 per episode under videos/. Exits 1 when any episode errored, crashed or timed out (--allow-errors: 0).
 """
 from __future__ import annotations
 
@@ -110,7 +111,22 @@ def write_reports(out: Path, episodes: list[dict], config: dict) -> dict:
             if ep.get("error"):
                 f.write(f"Error evaluating user policy on {ep['env_id']} {ep['split']} level {ep['level']}: {ep['error']}\n"
                         f"{ep.get('traceback') or '(no traceback: the worker was lost)'}\n")
+    write_score_page(out, episodes, summary)
     return summary
+
+
+def run_label(config: dict) -> str:
+    return Path(config["solution_dir"]).name if config.get("solution_dir") else config["policy"]
+
+
+def write_score_page(out: Path, episodes: list[dict], summary: dict) -> None:
+    """OUT/index.html; the run's results are written already, so a page that fails costs only the page."""
+    from maniskill2021.evaluation.page import RunView, write_page
+
+    try:
+        write_page(out, [RunView(run_label(summary["config"]), out, summary, episodes)])
+    except Exception as err:  # noqa: BLE001
+        print(f"warning: the score page {out}/index.html was not written: {type(err).__name__}: {err}", file=sys.stderr)
 
 
 def levels_text(config: dict) -> str:
@@ -224,13 +240,16 @@ def main(argv=None) -> int:
         run_backend(args, todo, config, limits, record)
     # the records are this process's own: whatever else reached the file while the run went on is dropped
     write_episode_log(log_path, results)
+    run_seconds, reports_start = time.time() - start, time.time()
     summary = write_reports(args.out, results, config)
+    report_seconds = time.time() - reports_start
     print(text_table(summary))
     bad = sum(summary["errors"].values())
     if bad:
         print("\nEpisodes that went wrong (the run went on; tracebacks in error.log):\n" + problems_text(summary))
-    print(f"\n{len(results)} episodes ({len(todo)} run now) in {time.time() - start:.0f} s; "
-          f"errors: {bad}; results in {args.out}/ (results.md, results.json, episodes.jsonl)")
+    print(f"\n{len(results)} episodes ({len(todo)} run now) in {run_seconds:.0f} s, reports written in "
+          f"{report_seconds:.1f} s; errors: {bad}; results in {args.out}/ (index.html, results.md, results.json, "
+          f"episodes.jsonl)")
     if bad and not args.allow_errors:
         print(f"exit status 1: {bad} episode(s) errored, crashed or timed out (--allow-errors exits 0)", file=sys.stderr)
         return 1

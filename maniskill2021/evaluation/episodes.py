@@ -16,6 +16,7 @@ class EpisodeResult:
     split: str
     level: int
     model_id: Optional[str] = None
+    object_family: Optional[str] = None  # the model's layout and handle styles (objects.object_family)
     success: bool = False
     steps: int = 0
     seconds: float = 0.0
@@ -36,6 +37,7 @@ class EpisodeResult:
     entry_output_bytes: int = 0
     entry_output_lines: int = 0
     entry_warnings: int = 0  # Python warnings among those lines
+    thumbnail: Optional[str] = None  # failed episodes: their last picture, a PNG path relative to the run folder
 
     def to_json(self) -> dict:
         return asdict(self)

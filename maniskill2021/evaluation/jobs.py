@@ -62,6 +62,10 @@ class EpisodeJobRunner:
                              frames=frames, watch=watch)
         if frames:
             self._write_video(frames, env_id, split, level)
+        if result.model_id:
+            result.object_family = env.unwrapped.object_family()
+        if not result.success:
+            result.thumbnail = self._write_thumbnail(env, frames, env_id, split, level)
         return result.to_json()
 
     def drop(self) -> None:
@@ -101,9 +105,24 @@ class EpisodeJobRunner:
             self.env_key = key
         return self.env, self.policy
 
+    def _write_thumbnail(self, env, frames: list | None, env_id: str, split: str, level: int) -> str | None:
+        """The failed episode's last picture for the score report; a thumbnail that cannot be made costs the
+        report its picture, never the episode."""
+        from .media import write_thumbnail
+
+        if not self.config.get("out"):
+            return None
+        try:
+            pictures = frames[-1:] if frames else env.unwrapped.last_camera_images()
+            return write_thumbnail(Path(self.config["out"]), env_id, split, level, pictures)
+        except Exception:  # noqa: BLE001  (e.g. a full disk: the episode's result stands)
+            return None
+
     def _write_video(self, frames: list, env_id: str, split: str, level: int) -> None:
         import imageio
 
-        out = Path(self.config["out"]) / "videos" / f"{env_id}_{split}_{level}.mp4"
+        from .media import video_name
+
+        out = Path(self.config["out"]) / video_name(env_id, split, level)
         out.parent.mkdir(parents=True, exist_ok=True)
         imageio.mimsave(out, frames, fps=20)

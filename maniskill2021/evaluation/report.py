@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from collections import defaultdict
+from functools import lru_cache
 
 from spec2021 import leaderboard_order, task_spec
 
@@ -153,21 +154,53 @@ def text_table(summary: dict) -> str:
     return head + "\n" + row
 
 
-def family_table(runs: list[tuple[str, list[dict]]], family_of) -> str:
-    """Markdown: episodes solved per object family, one column per run (label, episodes), one row per
-    (task, split, family); `family_of(episode)` names an episode's family (e.g. its layout and handle styles).
-    Where a run has no episode of a family its cell is "-"."""
+def family_counts(runs: list[tuple[str, list[dict]]], family_of) -> tuple[list[tuple], dict]:
+    """Episodes solved per object family: (keys, counts), keys (env_id, split, family) in leaderboard task order
+    then train before test, counts[key][label] = [solved, episodes] for each run (label, episodes) that has any;
+    `family_of(episode)` names an episode's family (e.g. its layout and handle styles)."""
     counts: dict = defaultdict(lambda: defaultdict(lambda: [0, 0]))
     for label, episodes in runs:
         for ep in episodes:
             cell = counts[(ep["env_id"], ep["split"], family_of(ep))][label]
             cell[0] += bool(ep.get("success"))
             cell[1] += 1
-    order = {split: i for i, split in enumerate(SPLITS)}
-    keys = sorted(counts, key=lambda k: (k[0], order.get(k[1], len(order)), k[2]))
+    split_order = {split: i for i, split in enumerate(SPLITS)}
+    keys = sorted(counts, key=lambda k: (k[0], split_order.get(k[1], len(split_order)), k[2]))
+    return keys, counts
+
+
+def family_table(runs: list[tuple[str, list[dict]]], family_of) -> str:
+    """Markdown of family_counts: one column per run, one row per (task, split, family); "-" where a run has no
+    episode of that family."""
+    keys, counts = family_counts(runs, family_of)
     labels = [label for label, _ in runs]
     lines = ["| task | split | family | " + " | ".join(labels) + " |", "|---|---|---|" + "---|" * len(labels)]
     for key in keys:
         cells = [f"{counts[key][lab][0]}/{counts[key][lab][1]}" if lab in counts[key] else "-" for lab in labels]
         lines.append(f"| {task_spec(key[0]).name} | {key[1]} | {key[2]} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+@lru_cache(maxsize=None)  # one lookup per model, not per episode
+def procedural_family(task: str, split: str, model_id: str, version: int | None) -> str:
+    """The family of a procedural model (or generator draw), looked up from its generator (seconds per split)."""
+    from ..objects import object_family, procedural
+
+    return object_family(model_id, procedural.model_info(task, split, model_id, version))
+
+
+def family_namer(config: dict):
+    """family_of(episode) for the object source a run (its results.json "config") was evaluated on: the family its
+    worker recorded (objects.object_family), else for a procedural model a lookup, else the model id."""
+    procedural_source = str(config.get("objects", "procedural")).startswith("procedural")
+    version = config.get("splits_version")
+
+    def family_of(ep: dict) -> str:
+        if ep.get("object_family"):
+            return ep["object_family"]
+        if not ep.get("model_id"):
+            return "?"  # the episode ended before its reset named the object
+        if not procedural_source:
+            return ep["model_id"]
+        return procedural_family(ep["env_id"], ep["split"], ep["model_id"], version)
+    return family_of

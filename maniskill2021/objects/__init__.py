@@ -21,7 +21,7 @@ SOURCES = (PROCEDURAL,) + tuple(f"{PROCEDURAL}-v{v}" for v in procedural.SPLITS_
 CACHE_ENV = "MS2021_OBJECT_CACHE"
 
 __all__ = ["category_of", "SPLITS", "SOURCES", "PROCEDURAL", "splits_version", "ObjectModel", "default_cache_dir", "split_model_ids",
-           "get_model", "ensure_split", "held_out_variations"]
+           "get_model", "ensure_split", "held_out_variations", "object_family"]
 
 
 @dataclass(frozen=True)
@@ -31,6 +31,15 @@ class ObjectModel:
     urdf_path: Path
     scale: float  # pass to the URDF loader; 1.0 for procedural models, which are written in metres
     info: dict
+
+
+def object_family(model_id: str, info: dict) -> str:
+    """What a score sheet groups episodes by: "<layout>, <target handle styles>" for a procedural model (its
+    info names its variation), the model id for any other."""
+    if "variation" not in info:
+        return model_id
+    styles = sorted({t["handle_style"] for t in info.get("target_links", []) if t.get("handle_style")})
+    return ", ".join([info["variation"]] + styles)
 
 
 def default_cache_dir() -> Path:

@@ -22,7 +22,7 @@ from ..objects import SOURCES, ObjectModel, get_model, split_model_ids
 from ..robots import DEFAULT_ARM_DYNAMICS, agent_class
 from ..robots.agents import BODY_GROUND_IGNORE_BIT
 from . import geometry as geo
-from .pointcloud import CameraFrame, fuse_pointcloud, rgbd_from_frames
+from .pointcloud import CameraFrame, camera_rgb, fuse_pointcloud, rgbd_from_frames
 
 SIM_FREQ_HZ = 500
 CAMERA_WIDTH, CAMERA_HEIGHT = 400, 160
@@ -280,8 +280,20 @@ class BaseEnv2021(BaseEnv):
         self.scene.update_render(update_sensors=True, update_human_render_cameras=False)
         for cam in self._cameras:
             cam.take_picture()
-        return [CameraFrame(cam.get_picture("Color"), cam.get_picture("PositionSegmentation"), cam.get_model_matrix())
-                for cam in self._cameras]
+        self._last_frames = [CameraFrame(cam.get_picture("Color"), cam.get_picture("PositionSegmentation"),
+                                         cam.get_model_matrix()) for cam in self._cameras]
+        return self._last_frames
+
+    def object_family(self) -> str | None:
+        """The loaded model's family for the score sheets (objects.object_family); None before the first reset."""
+        from ..objects import object_family
+
+        return object_family(self._model.model_id, self._model.info) if self._model is not None else None
+
+    def last_camera_images(self) -> list[np.ndarray]:
+        """Each robot camera's RGB (H, W, 3) uint8 as the last observation saw it: the pictures already taken, no
+        new render. Empty before the first camera observation and in state mode, which renders nothing."""
+        return [camera_rgb(frame.color) for frame in getattr(self, "_last_frames", [])]
 
     def _point_masks(self, xyz: np.ndarray, seg_ids: np.ndarray) -> np.ndarray:
         """(N, k) bool masks in the task's 2021 mask order, from world points and per-pixel entity ids."""

@@ -38,6 +38,14 @@ class _Scratch:
 _SCRATCH = _Scratch()
 
 
+def camera_rgb(color: np.ndarray) -> np.ndarray:
+    """(H, W, 3) uint8 from a camera's RGBA picture (uint8, or float in [0, 1])."""
+    rgb = color[..., :3]
+    if rgb.dtype == np.uint8:
+        return np.ascontiguousarray(rgb)
+    return (np.clip(rgb, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+
+
 def write_frame_points(frame: CameraFrame, xyz_out: np.ndarray, rgb_out: np.ndarray, seg_out: np.ndarray) -> None:
     """Fill world xyz (n, 3) float32, rgb (n, 3) in [0, 1] and entity ids (n,) for one camera's pixels."""
     ps = frame.position_segmentation.reshape(-1, 4)
