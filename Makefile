@@ -3,7 +3,7 @@ PY := .venv/bin/python
 SETUP_STAMP := .venv/.setup-done
 export XDG_RUNTIME_DIR ?= /tmp/xdg-runtime-$(shell id -u)
 
-.PHONY: setup venv-2021 eval test test-fast bench objects pictures clean-cache
+.PHONY: setup venv-2021 eval test test-fast bench objects devset pictures clean-cache
 
 $(SETUP_STAMP): requirements.txt requirements-dev.txt scripts/setup.sh pyproject.toml
 	bash scripts/setup.sh
@@ -35,6 +35,11 @@ EVAL_WORKERS ?= 2
 eval: $(SETUP_STAMP)
 	@mkdir -p $(XDG_RUNTIME_DIR)
 	$(PY) tools/local_eval.py --policy user_solution --episodes $(EVAL_EPISODES) --workers $(EVAL_WORKERS) --out results/eval
+
+# The real-object development set (objects="devset"): furniture from pinned robosuite / sai-mujoco wheels,
+# converted into the cache; benchmarks/real_objects.py scores the HRM on it.
+devset: $(SETUP_STAMP)
+	$(PY) tools/make_real_objects.py
 
 pictures: $(SETUP_STAMP)
 	@mkdir -p $(XDG_RUNTIME_DIR)

@@ -408,6 +408,23 @@ def test_partnet_lists_and_missing_assets(monkeypatch, tmp_path):
         get_model("PushChair", "train", chair_id, source="partnet")
 
 
+def test_devset_without_its_build_says_how_to_build_it(monkeypatch, tmp_path):
+    from maniskill2021.objects import partnet
+
+    monkeypatch.setenv(partnet.DEVSET_ENV, str(tmp_path))
+    with pytest.raises(FileNotFoundError, match="make devset"):
+        split_model_ids("OpenCabinetDoor", "train", source="devset")
+    (tmp_path / "meta").mkdir()
+    (tmp_path / "meta" / "info_cabinet_door_train.json").write_text(json.dumps({"sai-x": {"scale": 1.0}}))
+    assert split_model_ids("OpenCabinetDoor", "train", source="devset") == ["sai-x"]
+    with pytest.raises(FileNotFoundError, match="make devset"):
+        get_model("OpenCabinetDoor", "train", "sai-x", source="devset")
+    with pytest.raises(ValueError, match="unknown devset model id 'nope'"):
+        get_model("OpenCabinetDoor", "train", "nope", source="devset")
+    with pytest.raises(ValueError, match="only \\['train'\\]"):
+        get_model("OpenCabinetDoor", "test", "sai-x", source="devset")
+
+
 def test_partnet_model_found(monkeypatch, tmp_path):
     monkeypatch.setenv("MS_ASSET_DIR", str(tmp_path))
     chair_id = split_model_ids("PushChair", "train", source="partnet")[0]

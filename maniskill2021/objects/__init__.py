@@ -1,11 +1,13 @@
 """Articulated objects for the four ManiSkill 2021 tasks.
 
-Two sources share one interface:
+Three kinds of source share one interface:
   * "procedural" (default): generated cabinets, chairs and buckets with committed, versioned train/test splits,
     written on first use into a cache directory in PartNet-Mobility layout
     (<cache>/<category>/<model_id>/mobility.urdf); "procedural-v1", "procedural-v2" name a splits version,
     plain "procedural" is the default version (procedural.DEFAULT_SPLITS_VERSION);
-  * "partnet": the real PartNet-Mobility models downloaded by mani_skill (train split only).
+  * "partnet": the real PartNet-Mobility models downloaded by mani_skill (train split only);
+  * "devset": the real-object development set, furniture that other packages ship converted into the same
+    layout by tools/make_real_objects.py (train split only).
 """
 from __future__ import annotations
 
@@ -17,7 +19,7 @@ from . import partnet, procedural
 from .procedural import SPLITS, category_of
 
 PROCEDURAL = "procedural"
-SOURCES = (PROCEDURAL,) + tuple(f"{PROCEDURAL}-v{v}" for v in procedural.SPLITS_VERSIONS) + ("partnet",)
+SOURCES = (PROCEDURAL,) + tuple(f"{PROCEDURAL}-v{v}" for v in procedural.SPLITS_VERSIONS) + partnet.LAYOUT_SOURCES
 CACHE_ENV = "MS2021_OBJECT_CACHE"
 
 __all__ = ["category_of", "SPLITS", "SOURCES", "PROCEDURAL", "splits_version", "ObjectModel", "default_cache_dir", "split_model_ids",
@@ -60,15 +62,15 @@ def _check_source(source: str) -> str:
 def splits_version(source: str) -> int | None:
     """The procedural splits version a source names ("procedural" -> the default one); None for "partnet"."""
     source = _check_source(source)
-    if source == "partnet":
+    if source in partnet.LAYOUT_SOURCES:
         return None
     return procedural.check_version(int(source.rsplit("-v", 1)[1]) if "-v" in source else None)
 
 
 def split_model_ids(task: str, split: str, source: str = "procedural") -> list[str]:
     category = category_of(task)
-    if _check_source(source) == "partnet":
-        return partnet.split_model_ids(category, split)
+    if _check_source(source) in partnet.LAYOUT_SOURCES:
+        return partnet.split_model_ids(category, split, source)
     return procedural.split_model_ids(task, procedural.check_split(split), splits_version(source))
 
 
@@ -80,8 +82,8 @@ def held_out_variations(task: str, source: str = PROCEDURAL) -> list[str]:
 def get_model(task: str, split: str, model_id: str, source: str = "procedural", cache_dir=None) -> ObjectModel:
     category = category_of(task)
     model_id = str(model_id)
-    if _check_source(source) == "partnet":
-        urdf, scale, info = partnet.model_entry(category, split, model_id)
+    if _check_source(source) in partnet.LAYOUT_SOURCES:
+        urdf, scale, info = partnet.model_entry(category, split, model_id, source)
         return ObjectModel(model_id, category, urdf, scale, info)
     procedural.check_split(split)
     version = splits_version(source)

@@ -1,8 +1,11 @@
-"""Real PartNet-Mobility models as downloaded by ManiSkill 3.
+"""Real models in PartNet-Mobility layout: the PartNet-Mobility models as downloaded by ManiSkill 3 ("partnet"),
+and the real-object development set the kit converts from furniture other packages ship ("devset",
+tools/make_real_objects.py).
 
-Model lists are the meta json files mani-skill ships; the meshes are downloaded separately with
-`python -m mani_skill.utils.download_asset partnet_mobility_<group>`. Only a train split exists: the 2021
-challenge's test objects were never released.
+For "partnet" the model lists are the meta json files mani-skill ships; the meshes are downloaded separately with
+`python -m mani_skill.utils.download_asset partnet_mobility_<group>`. For "devset" both live under one folder,
+$MS2021_DEVSET_DIR or <cache root>/devset: meta/info_<category>_train.json and dataset/<model id>/mobility.urdf.
+Only a train split exists: the 2021 challenge's test objects were never released.
 """
 from __future__ import annotations
 
@@ -13,6 +16,8 @@ from functools import lru_cache
 from pathlib import Path
 
 PARTNET_SPLITS = ("train",)
+LAYOUT_SOURCES = ("partnet", "devset")
+DEVSET_ENV = "MS2021_DEVSET_DIR"
 # The 2021 challenge scaled every chair by this factor; the meta json of the other categories has a scale.
 CHAIR_SCALE = 0.8
 DOWNLOAD_GROUP = {"cabinet_door": "partnet_mobility_cabinet", "cabinet_drawer": "partnet_mobility_cabinet",
@@ -34,7 +39,17 @@ def mani_skill_assets_dir() -> Path:
     return Path(spec.origin).parent / "assets"
 
 
-def meta_path(category: str) -> Path:
+def devset_dir() -> Path:
+    if os.environ.get(DEVSET_ENV):
+        return Path(os.environ[DEVSET_ENV])
+    from ..cache import cache_root
+
+    return cache_root() / "devset"
+
+
+def meta_path(category: str, source: str = "partnet") -> Path:
+    if source == "devset":
+        return devset_dir() / "meta" / f"info_{category}_train.json"
     return mani_skill_assets_dir() / "partnet_mobility" / "meta" / f"info_{category}_train.json"
 
 
@@ -43,60 +58,67 @@ def _meta(path: Path) -> dict:
     return json.loads(path.read_text())
 
 
-def model_infos(category: str) -> dict:
-    path = meta_path(category)
+def model_infos(category: str, source: str = "partnet") -> dict:
+    path = meta_path(category, source)
     if not path.exists():
+        if source == "devset":
+            raise FileNotFoundError(f"development-set model list {path} not found: build the set with "
+                                    "`make devset` (tools/make_real_objects.py)")
         raise FileNotFoundError(f"PartNet-Mobility model list {path} not found (is mani_skill installed?)")
     return _meta(path)
 
 
 def check_split(split: str) -> None:
     if split not in PARTNET_SPLITS:
-        raise ValueError(f"split {split!r} does not exist for source 'partnet': only {list(PARTNET_SPLITS)} is "
-                         "available (the ManiSkill 2021 test objects were never released); "
+        raise ValueError(f"split {split!r} does not exist for the sources {list(LAYOUT_SOURCES)}: only "
+                         f"{list(PARTNET_SPLITS)} is available (the ManiSkill 2021 test objects were never released); "
                          "use source='procedural' for a held-out test split")
 
 
-def split_model_ids(category: str, split: str) -> list[str]:
+def split_model_ids(category: str, split: str, source: str = "partnet") -> list[str]:
     check_split(split)
-    return list(model_infos(category))
+    return list(model_infos(category, source))
 
 
-def dataset_dirs() -> list[Path]:
+def dataset_dirs(source: str = "partnet") -> list[Path]:
     """Candidate dataset roots, most likely first.
 
     mani_skill 3 stores assets in $MS_ASSET_DIR/data (default ~/.maniskill/data); a tree that was laid out
     directly under $MS_ASSET_DIR is accepted as well.
     """
+    if source == "devset":
+        return [devset_dir() / "dataset"]
     root = os.environ.get("MS_ASSET_DIR")
     if root is None:
         return [Path.home() / ".maniskill" / "data" / DATASET_SUBDIR]
     return [Path(root) / "data" / DATASET_SUBDIR, Path(root) / DATASET_SUBDIR]
 
 
-def find_urdf(category: str, model_id: str) -> Path:
+def find_urdf(category: str, model_id: str, source: str = "partnet") -> Path:
     searched = []
-    for dataset in dataset_dirs():
+    for dataset in dataset_dirs(source):
         directory = dataset / model_id
         searched.append(directory)
         for name in URDF_CANDIDATES:
             if (directory / name).exists():
                 return directory / name
     listed = " or ".join(str(p) for p in searched)
+    if source == "devset":
+        raise FileNotFoundError(f"development-set model {model_id} ({category}) not found at {listed}: build the "
+                                "set with `make devset`")
     raise FileNotFoundError(f"PartNet-Mobility model {model_id} ({category}) not found at {listed}; "
                             f"download it with `{download_command(category)}` "
                             "(set MS_ASSET_DIR to choose where mani_skill stores assets)")
 
 
-def model_entry(category: str, split: str, model_id: str) -> tuple[Path, float, dict]:
+def model_entry(category: str, split: str, model_id: str, source: str = "partnet") -> tuple[Path, float, dict]:
     """(urdf path, loader scale, info entry) of one real model."""
     check_split(split)
-    infos = model_infos(category)
+    infos = model_infos(category, source)
     if model_id not in infos:
         ids = list(infos)
-        raise ValueError(f"unknown PartNet-Mobility model id {model_id!r} for {category}; "
-                         f"valid ids: {', '.join(ids)}")
+        raise ValueError(f"unknown {source} model id {model_id!r} for {category}; valid ids: {', '.join(ids)}")
     info = dict(infos[model_id])
     scale = CHAIR_SCALE if category == "chair" else float(info.get("scale", 1.0))
     info.setdefault("scale", scale)  # chair entries carry none; consumers can then always read info["scale"]
-    return find_urdf(category, model_id), scale, info
+    return find_urdf(category, model_id, source), scale, info

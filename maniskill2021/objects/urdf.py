@@ -18,8 +18,14 @@ URDF_DECIMALS = 6
 class LinkSpec:
     name: str
     origin: tuple[float, float, float]  # link frame position in the model frame at qpos = 0 (never rotated)
-    pieces: list[Piece] = field(default_factory=list)
+    pieces: list[Piece] = field(default_factory=list)  # convex: rendered as they collide
     density: float | None = None  # kg/m^3 of its pieces' volume; None: no <inertial>, the loader's default density
+    # converted models (artist meshes): shapes that are only rendered (any shape) or only collide (convex)
+    visual_only: list[Piece] = field(default_factory=list)
+    collision_only: list[Piece] = field(default_factory=list)
+
+    def colliding_pieces(self) -> list[Piece]:
+        return self.pieces + self.collision_only
 
 
 @dataclass
@@ -44,7 +50,7 @@ class ModelSpec:
         return next(link for link in self.links if link.name == name)
 
     def all_pieces(self) -> list[Piece]:
-        return [piece for link in self.links for piece in link.pieces]
+        return [piece for link in self.links for piece in link.pieces + link.visual_only + link.collision_only]
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         return bounds(self.all_pieces())
@@ -64,10 +70,10 @@ def _validate(spec: ModelSpec) -> None:
     if len(set(link_names)) != len(link_names):
         raise ValueError(f"{spec.name}: duplicate link names {link_names}")
     for link in spec.links:
-        names = [p.name for p in link.pieces]
+        names = [p.name for p in link.pieces + link.visual_only + link.collision_only]
         if len(set(names)) != len(names):
             raise ValueError(f"{spec.name}: duplicate piece names in link {link.name}: {names}")
-        if not link.pieces:
+        if not link.colliding_pieces():
             raise ValueError(f"{spec.name}: link {link.name} has no pieces (SAPIEN would give it no mass)")
     for joint in spec.joints:
         if joint.type not in JOINT_TYPES:
@@ -101,7 +107,7 @@ def _rpy(rotation: np.ndarray) -> np.ndarray:
 
 
 def _inertial_xml(link: LinkSpec) -> list[str]:
-    mass, com, inertia = mass_properties(link.pieces, link.origin, link.density)
+    mass, com, inertia = mass_properties(link.colliding_pieces(), link.origin, link.density)
     # principal axes as the inertial frame: loaders that keep only the diagonal lose nothing
     moments, axes = np.linalg.eigh(inertia)
     if np.linalg.det(axes) < 0:
@@ -115,12 +121,15 @@ def _link_xml(link: LinkSpec, colors) -> list[str]:
     lines = [f'  <link name="{link.name}">']
     if link.density is not None:
         lines += _inertial_xml(link)
-    for piece in link.pieces:
+    for piece, visual, collision in ([(p, True, True) for p in link.pieces] + [(p, True, False) for p in link.visual_only]
+                                     + [(p, False, True) for p in link.collision_only]):
         mesh = f'<geometry><mesh filename="{_mesh_file(link.name, piece.name)}"/></geometry>'
-        rgba = _vec(colors[piece.color])
-        lines.append(f'    <visual name="{piece.name}"><origin xyz="0 0 0" rpy="0 0 0"/>{mesh}'
-                     f'<material name="{piece.color}"><color rgba="{rgba}"/></material></visual>')
-        lines.append(f'    <collision name="{piece.name}"><origin xyz="0 0 0" rpy="0 0 0"/>{mesh}</collision>')
+        if visual:
+            rgba = _vec(colors[piece.color])
+            lines.append(f'    <visual name="{piece.name}"><origin xyz="0 0 0" rpy="0 0 0"/>{mesh}'
+                         f'<material name="{piece.color}"><color rgba="{rgba}"/></material></visual>')
+        if collision:
+            lines.append(f'    <collision name="{piece.name}"><origin xyz="0 0 0" rpy="0 0 0"/>{mesh}</collision>')
     lines.append("  </link>")
     return lines
 
@@ -158,11 +167,13 @@ def model_files(spec: ModelSpec) -> dict[str, str]:
     files = {URDF_NAME: urdf_text(spec)}
     for link in spec.links:
         origin = np.asarray(link.origin, dtype=float)
-        for piece in link.pieces:
+        for piece in link.pieces + link.collision_only:
             # Hull again after rounding to the file precision: rounding a fine cylinder can dent it by a
             # micrometre, and the collision files must be exactly convex.
             local = np.round(piece.vertices - origin, OBJ_DECIMALS)
             files[_mesh_file(link.name, piece.name)] = obj_text(*convex_hull(local))
+        for piece in link.visual_only:  # rendered only: kept as drawn
+            files[_mesh_file(link.name, piece.name)] = obj_text(np.round(piece.vertices - origin, OBJ_DECIMALS), piece.faces)
     return files
 
 
