@@ -85,6 +85,6 @@ def test_a_grasp_is_never_tried_twice():
         order.append(remaining[0])
         tried.add(remaining[0].key())
     assert len({c.key() for c in order}) == len(order) == len({c.key() for c in candidates})
-    # a re-seen handle, a few millimetres off, gives the same grasps: still tried
-    shifted = grasp_candidates(np.concatenate([hub, bar]) + [0.0, 0.003, 0.002], NORMAL, FACE)
-    assert untried(shifted, tried) == [] or all(c.key() not in tried for c in untried(shifted, tried))
+    # the same handle seen again after it moved (a drawer pulled 4 cm, a leaf shifted): the same grasps, all tried
+    moved = grasp_candidates(np.concatenate([hub, bar]) + [-0.04, 0.031, 0.0], NORMAL, FACE - 0.04)
+    assert untried(moved, tried) == []

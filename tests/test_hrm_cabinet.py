@@ -240,6 +240,33 @@ def test_retries_are_bounded_and_recorded():
     assert np.all(a[SINGLE_ARM_ACTION.arm("right")] == 0)  # holds still
 
 
+def test_a_retry_aims_at_a_grasp_not_tried_yet():
+    from submission.hrm.core import Context
+
+    obs = make_obs()  # a 15 cm level bar: its middle, then its two ends
+    plan = cab.make_drawer_plan()
+    plan.act(obs)
+    assert len(plan.memory["tried"]) == 1  # the first grasp, the bar's middle
+    close = next(t for t in plan.subtasks if t.name == "Close")
+    ctx = Context(obs, SINGLE_ARM_ACTION, plan.memory, 0, plan.log, plan)
+    seen = [plan.memory["grasp"].copy()]
+    for _ in range(2):
+        cab.retry_grasp(ctx, close, "closed on nothing")
+        plan._apply_goto()
+        cab.reaim_at_handle(ctx)
+        cab.aim_at_next_grasp(ctx)
+        assert min(np.linalg.norm(plan.memory["grasp"] - g) for g in seen) > 0.03  # another place on the bar
+        assert abs(plan.memory["rot"][2, 1]) == pytest.approx(1.0, abs=1e-3)  # still across the level bar
+        seen.append(plan.memory["grasp"].copy())
+    assert len(plan.memory["tried"]) == 3 and plan.memory["extra_depth"] == 0.0
+    cab.retry_grasp(ctx, close, "closed on nothing")  # every candidate tried: the middle again, another depth
+    plan._apply_goto()
+    cab.reaim_at_handle(ctx)
+    cab.aim_at_next_grasp(ctx)
+    assert np.linalg.norm(plan.memory["grasp"] - seen[0] + plan.memory["extra_depth"] * plan.memory["normal"]) < 0.02
+    assert plan.memory["extra_depth"] == cab.GRASP.retry_depths[3]
+
+
 def test_door_plan_estimates_hinge_and_swing_sign():
     plan = cab.make_door_plan()
     plan.act(make_obs(handle_axis="z", handle_center=(-0.33, -0.3, 0.6)))

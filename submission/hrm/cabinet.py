@@ -25,6 +25,7 @@ from spec2021 import SINGLE_ARM_ACTION
 from ..kinematics import world_to_ego
 from ..observation import Observation
 from . import cabinet_perception as cp
+from . import grasp_candidates as gc
 from .core import Context, Plan, SubTask
 from .motion import arm_servo, base_servo, hand_rotation_error, lift_servo, rot_2d, rot_z, signed_angle
 
@@ -94,7 +95,7 @@ class DoorTuning:
     max_lead_distance: float = 0.09  # m along the arc
     slow_from: float = 1.2  # rad: the limit (1.4-2.0 rad) is near, lead less
     slow_lead_factor: float = 0.6
-    goal: float = 2.05  # rad: beyond any upper limit; the swing ends when the door stalls at its limit
+    goal: float = 3.0  # rad: at or beyond any upper limit (kitchen cabinets swing to 3.0); the swing ends when the door stalls at its limit
     goal_margin: float = 0.02
     slip_radius: float = 0.08  # the tip left the hinge circle by this much: the grasp slipped
     stall_window: int = 8
@@ -103,7 +104,7 @@ class DoorTuning:
     min_steps: int = 12
     max_steps: int = 130
     base_gain: float = 4.0
-    plausible_angle: tuple[float, float] = (-0.2, 2.2)  # a measured leaf angle outside this is not trusted
+    plausible_angle: tuple[float, float] = (-0.2, 3.2)  # a measured leaf angle outside this is not trusted
     # sweeping a leaf open from behind once the grasp came off it (SweepLeaf)
     sweep_from: float = 1.0  # rad: from this opening on, a lost grasp is followed by the sweep instead of a re-grasp
     sweep_radius: float = 0.7  # push this far out along the leaf, as a fraction of its width
@@ -200,9 +201,50 @@ def perceive(obs: Observation, memory: dict, tuning: GraspTuning = GRASP) -> boo
     yaw_t = math.atan2(-normal[1], -normal[0])
     hand_ref = rot_z(yaw_t - obs.yaw) @ obs.hand_pose(SIDE)[:3, :3]  # the current hand turned to face the front
     memory.update(normal=normal, lateral=lateral, handle=est, grasp=grasp, yaw_t=yaw_t,
-                  rot=cp.grasp_rotation(normal, opening_axis, reference=hand_ref))
+                  rot=cp.grasp_rotation(normal, opening_axis, reference=hand_ref), tried=set())
+    if not hooking:  # the first grasp is the handle's middle: its candidate counts as tried
+        first = nearest_candidate(handle_candidates(obs, normal, est.center), est.center, opening_axis, normal)
+        if first is not None:
+            memory["tried"].add(first.key())
     set_base_target(memory, grasp, tuning)
     return True
+
+
+def handle_candidates(obs: Observation, normal: np.ndarray, near: np.ndarray) -> list:
+    """The ranked grasps of the handle as seen now (grasp_candidates), the face depth taken around `near`."""
+    face = cp.local_front_depth(door_link_points(obs), near, normal)
+    return gc.grasp_candidates(obs.points("handle"), normal, face)
+
+
+def nearest_candidate(candidates: list, center: np.ndarray, opening_axis: np.ndarray, normal: np.ndarray):
+    """The candidate nearest to the grasp at `center` (in the face plane) whose fingers open along
+    `opening_axis`, or None."""
+    def in_plane(c) -> float:
+        offset = c.center - center
+        return float(np.linalg.norm(offset - (offset @ normal) * normal))
+    same_axis = [c for c in candidates if abs(float(c.opening_axis @ opening_axis)) > 0.7]
+    return min(same_axis, key=in_plane) if same_axis else None
+
+
+def aim_at_next_grasp(ctx: Context, tuning: GraspTuning = GRASP) -> None:
+    """After a grasp closed on nothing or slipped, and the re-aim: the best grasp of the handle as seen now that was
+    not tried yet (another part, the other orientation, a long part's end), at the usual depth. Once every
+    candidate was tried, the re-aimed grasp stays, at the retry's other depth. Flush pulls keep their own search."""
+    obs, memory = ctx.obs, ctx.memory
+    if memory.get("hook") is not None or len(obs.points("handle")) < 3:
+        return
+    normal = memory["normal"]
+    remaining = gc.untried(handle_candidates(obs, normal, memory["grasp"]), memory["tried"])
+    if not remaining:
+        return
+    choice = remaining[0]
+    memory["tried"].add(choice.key())
+    memory["extra_depth"] = 0.0
+    memory["grasp"] = choice.center - grasp_depth(memory["handle"], tuning) * normal
+    memory["rot"] = cp.grasp_rotation(normal, choice.opening_axis, reference=memory["rot"])
+    set_base_target(memory, memory["grasp"], tuning)
+    ctx.log.append(f"step {ctx.step}: next grasp: {choice.kind} of a {choice.length:.2f} m part "
+                   f"standing off {choice.standoff:.3f} m")
 
 
 def reaim_at_handle(ctx: Context, tuning: GraspTuning = GRASP) -> None:
@@ -342,6 +384,7 @@ class Backoff(GraspStep):
         least, most = self.tuning.backoff_steps
         if self.steps >= least and (error < self.tuning.backoff_tolerance or self.steps >= most):
             self.reaim(ctx)
+            aim_at_next_grasp(ctx, self.tuning)
             return self.finish_after(action)
         return action
 

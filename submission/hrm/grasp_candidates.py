@@ -34,11 +34,14 @@ class GraspCandidate:
     standoff: float  # m in front of the face: room for the fingers behind the part
     points: int  # how many handle points the part has
     length: float  # the part's extent along its long axis
+    origin: np.ndarray  # (3,) the graspable handle points' centroid: keys are relative to it
 
     def key(self) -> tuple:
-        """The grasp's identity: where (in a 1.5 cm grid of the face plane) and how the fingers open."""
+        """The grasp's identity: where on the handle (a 1.5 cm grid relative to the handle's centroid, so that a
+        drawer pulled a little or a leaf turned a little keeps it) and how the fingers open."""
         angle = np.arctan2(self.opening_axis[2], np.linalg.norm(self.opening_axis[:2])) % np.pi
-        return (tuple(np.round(self.center / KEY_CELL_M).astype(int)), int(angle // (np.pi / KEY_ANGLE_BINS)) % KEY_ANGLE_BINS)
+        return (tuple(np.round((self.center - self.origin) / KEY_CELL_M).astype(int)),
+                int(angle // (np.pi / KEY_ANGLE_BINS)) % KEY_ANGLE_BINS)
 
 
 def face_axes(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -95,6 +98,7 @@ def grasp_candidates(handle_pts: np.ndarray, normal: np.ndarray, face: float | N
     standing = pts[depth > face + MIN_STANDOFF_M] if face is not None else pts
     if len(standing) < MIN_PART_POINTS:
         return []
+    origin = standing.mean(0)
     uv_all = np.column_stack([standing @ lateral, standing @ up])
     candidates = []
     for part in split_parts(uv_all):
@@ -115,7 +119,7 @@ def grasp_candidates(handle_pts: np.ndarray, normal: np.ndarray, face: float | N
         def in_3d(direction: np.ndarray) -> np.ndarray:
             return (direction[0] * lateral + direction[1] * up) / max(np.linalg.norm(direction), 1e-9)
 
-        common = dict(standoff=float(standoff), points=len(points), length=length)
+        common = dict(standoff=float(standoff), points=len(points), length=length, origin=origin)
         if length < SQUAT_ASPECT * max(width, 1e-6):  # a knob: no long axis to go by, the face's axes instead
             extent = np.percentile(plane, 95, axis=0) - np.percentile(plane, 5, axis=0)
             first = np.array([0.0, 1.0]) if extent[0] >= extent[1] else np.array([1.0, 0.0])
