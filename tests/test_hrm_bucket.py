@@ -149,9 +149,9 @@ def test_plan_perceives_and_approaches():
     assert a.shape == (22,) and np.all(np.abs(a) <= 1)
     assert plan.current == "Approach" and plan.failure is None
     mem = plan.memory
-    assert np.linalg.norm(mem["bucket"].center - c) < 0.02
-    assert np.linalg.norm(mem["platform_xy"]) < 0.02
-    assert mem["ik_error"] < 0.01
+    assert np.linalg.norm(mem.bucket.center - c) < 0.02
+    assert np.linalg.norm(mem.platform_xy) < 0.02
+    assert mem.ik_error < 0.01
     assert a[3] < 0  # lowering the lift from 0.5 toward the grasp height
     assert a[2] < 0  # yaw error +0.1 -> turn back
 
@@ -164,31 +164,31 @@ def test_plan_records_perception_failure():
     assert np.allclose(a[:4], 0)  # idles, does not move
 
 
-def _ctx(obs, mem):
+def _ctx(obs, mem, plan=None):
     from submission.hrm.core import Context
-    return Context(Observation(obs, "MoveBucket-v0"), B.LAYOUT, mem, 0)
+    return Context(Observation(obs, "MoveBucket-v0"), B.LAYOUT, mem, 0, plan=plan)
 
 
 def test_lift_detects_empty_grip():
     bucket = P.BucketEstimate(np.array([0.0, 0.0]), 0.25, 0.15, 0.2, 0.175, 100, None)
-    mem = {"bucket": bucket, "grip_gap": 2 * (0.15 - B.TUNING.squeeze_depth) + 0.005, "grip_height": 0.15,
-           "q": {"grip": {"right": np.asarray(B.TUNING.init_q), "left": np.asarray(B.TUNING.init_q)}}}
+    mem = B.BucketMemory(bucket=bucket, grip_gap=2 * (0.15 - B.TUNING.squeeze_depth) + 0.005, grip_height=0.15,
+                         q={"grip": {"right": np.asarray(B.TUNING.init_q), "left": np.asarray(B.TUNING.init_q)}})
     task = B.LiftHold()
     assert task(_ctx(make_obs(height=0.15), mem)) is None
-    assert "closed on nothing" in task.failure and "failed" in mem
+    assert "closed on nothing" in task.failure
 
 
 def test_lift_raises_when_holding():
     bucket = P.BucketEstimate(np.array([0.0, 0.0]), 0.25, 0.15, 0.2, 0.175, 100, None)
-    mem = {"bucket": bucket, "grip_gap": 0.3, "grip_height": 0.15,
-           "q": {"grip": {"right": np.asarray(B.TUNING.init_q), "left": np.asarray(B.TUNING.init_q)}}}
+    mem = B.BucketMemory(bucket=bucket, grip_gap=0.3, grip_height=0.15,
+                         q={"grip": {"right": np.asarray(B.TUNING.init_q), "left": np.asarray(B.TUNING.init_q)}})
     a = B.LiftHold()(_ctx(make_obs(height=0.15), mem))
     assert a is not None and a[3] > 0
 
 
 def test_carry_drives_bucket_toward_platform():
-    mem = {"platform_xy": np.zeros(2), "held_offset": np.array([B.TUNING.dist, 0.0]), "grip_height": 0.15,
-           "q": {"grip": {"right": np.asarray(B.TUNING.init_q), "left": np.asarray(B.TUNING.init_q)}}}
+    mem = B.BucketMemory(platform_xy=np.zeros(2), held_offset=np.array([B.TUNING.dist, 0.0]), grip_height=0.15,
+                         q={"grip": {"right": np.asarray(B.TUNING.init_q), "left": np.asarray(B.TUNING.init_q)}})
     # base at (1.6, 0) facing the platform (-x): bucket at 1.0 -> must move forward (ego +x)
     obs = make_obs(base_xy=(1.6, 0.0), yaw=math.pi, height=0.15 + B.TUNING.lift_by)
     a = B.Carry()(_ctx(obs, mem))
@@ -210,7 +210,7 @@ def test_idle_records_why_a_lying_bucket_failed():
     rgb = np.concatenate([np.tile([0.2, 0.4, 0.75], (n, 1)), np.tile([0.0, 1.0, 1.0], (len(ball), 1))])
     obs = make_obs(base_xy=(0.9, 0.0), yaw=math.pi)
     obs["pointcloud"] = {"xyz": xyz.astype(np.float32), "rgb": rgb.astype(np.float32), "seg": np.zeros((len(xyz), 1), bool)}
-    mem = {"bucket": P.BucketEstimate(np.array([0.8, 0.0]), 0.25, 0.15, 0.2, 0.175, 100, None), "platform_xy": np.zeros(2)}
+    mem = B.BucketMemory(bucket=P.BucketEstimate(np.array([0.8, 0.0]), 0.25, 0.15, 0.2, 0.175, 100, None), platform_xy=np.zeros(2))
     idle = B.Idle()
     ctx = _ctx(obs, mem)
     for _ in range(26):
@@ -218,13 +218,16 @@ def test_idle_records_why_a_lying_bucket_failed():
     assert idle.failure is not None and "lying" in idle.failure
 
 
-def test_idle_reports_the_earlier_failure():
-    mem = {"failed": "Lift: hands closed on nothing (gap 0.100 m)"}
+def test_idle_reports_the_earlier_failure_and_the_other_steps_are_skipped():
+    plan = B.make_plan()
+    plan.failure = "Lift: hands closed on nothing (gap 0.100 m)"  # the plan keeps the first failure of any step
+    ctx = _ctx(make_obs(), plan.memory, plan)
+    carry = B.Carry()
+    assert carry(ctx) is None and carry.done  # skipped once the plan failed
     idle = B.Idle()
-    ctx = _ctx(make_obs(), mem)
     for _ in range(26):
         idle(ctx)
-    assert idle.failure == mem["failed"]
+    assert idle.failure == plan.failure
 
 
 def test_centre_estimate_on_rendered_clouds_is_unbiased_along_the_view():

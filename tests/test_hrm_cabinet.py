@@ -169,30 +169,30 @@ def make_obs(base=(-1.6, 0.8), yaw=0.0, height=0.0, q=(0, 0, 0, -1.5, 0, 3, 0.78
 
 
 def test_perceive_freezes_grasp_geometry():
-    mem = {}
+    mem = cab.CabinetMemory()
     assert cab.perceive(make_obs(), mem)
-    assert np.allclose(mem["normal"], [-1, 0, 0], atol=1e-3)
-    assert not mem["handle"].vertical
-    assert mem["grasp"][0] == pytest.approx(-0.34 + cab.grasp_depth(mem["handle"]), abs=0.003)
-    assert 0.0 < cab.grasp_depth(mem["handle"]) < 0.006  # a 2 cm bar: pads centred on it
-    assert np.allclose(mem["rot"][:, 2], [1, 0, 0], atol=1e-3)
-    assert abs(mem["rot"][2, 1]) == pytest.approx(1.0, abs=1e-3)  # fingers open vertically
-    assert mem["yaw_t"] == pytest.approx(0.0, abs=1e-3)
+    assert np.allclose(mem.normal, [-1, 0, 0], atol=1e-3)
+    assert not mem.handle.vertical
+    assert mem.grasp[0] == pytest.approx(-0.34 + cab.grasp_depth(mem.handle), abs=0.003)
+    assert 0.0 < cab.grasp_depth(mem.handle) < 0.006  # a 2 cm bar: pads centred on it
+    assert np.allclose(mem.rot[:, 2], [1, 0, 0], atol=1e-3)
+    assert abs(mem.rot[2, 1]) == pytest.approx(1.0, abs=1e-3)  # fingers open vertically
+    assert mem.yaw_t == pytest.approx(0.0, abs=1e-3)
     # base target puts the handle at the comfortable reach
-    assert np.allclose(mem["base_xy"], mem["grasp"][:2] - np.asarray(cab.GRASP.reach[:2]), atol=1e-6)
-    assert mem["lift"] == pytest.approx(mem["grasp"][2] - cab.GRASP.shoulder_z, abs=1e-6)
+    assert np.allclose(mem.base_xy, mem.grasp[:2] - np.asarray(cab.GRASP.reach[:2]), atol=1e-6)
+    assert mem.lift == pytest.approx(mem.grasp[2] - cab.GRASP.shoulder_z, abs=1e-6)
 
 
 def test_perceive_vertical_handle_opens_fingers_laterally():
-    mem = {}
+    mem = cab.CabinetMemory()
     assert cab.perceive(make_obs(handle_axis="z"), mem)
-    assert mem["handle"].vertical and abs(mem["rot"][1, 1]) == pytest.approx(1.0, abs=1e-3)
+    assert mem.handle.vertical and abs(mem.rot[1, 1]) == pytest.approx(1.0, abs=1e-3)
 
 
 def test_low_handle_clips_the_lift_at_zero():
-    mem = {}
+    mem = cab.CabinetMemory()
     cab.perceive(make_obs(handle_center=(-0.33, 0.0, 0.2)), mem)
-    assert mem["lift"] == 0.0
+    assert mem.lift == 0.0
 
 
 def test_drawer_plan_approaches_then_creeps_when_handle_hidden():
@@ -213,11 +213,11 @@ def test_close_on_nothing_triggers_a_retry_at_another_depth():
     plan.act(make_obs())
     plan.request_goto("Close")
     plan._apply_goto()
-    plan.memory["hold_target"] = np.zeros(3)
+    plan.memory.hold_target = np.zeros(3)
     for _ in range(cab.GRASP.close_steps):
         a = plan.act(make_obs(fingers=(0.0005, 0.0005)))
-    assert plan.current == "Backoff" and plan.memory["retries"] == 1
-    assert plan.memory["extra_depth"] == cab.GRASP.retry_depths[1] != 0
+    assert plan.current == "Backoff" and plan.memory.retries == 1
+    assert plan.memory.extra_depth == cab.GRASP.retry_depths[1] != 0
     assert np.all(a[SINGLE_ARM_ACTION.fingers("right")] > 0)  # fingers open again
     assert any("retry 1: closed on nothing" in line for line in plan.log)  # the log lasts the episode
     a = plan.act(make_obs())  # the back-off pulls the hand out along its approach axis, fingers open
@@ -246,25 +246,25 @@ def test_a_retry_aims_at_a_grasp_not_tried_yet():
     obs = make_obs()  # a 15 cm level bar: its middle, then its two ends
     plan = cab.make_drawer_plan()
     plan.act(obs)
-    assert len(plan.memory["tried"]) == 1  # the first grasp, the bar's middle
+    assert len(plan.memory.tried) == 1  # the first grasp, the bar's middle
     close = next(t for t in plan.subtasks if t.name == "Close")
     ctx = Context(obs, SINGLE_ARM_ACTION, plan.memory, 0, plan.log, plan)
-    seen = [plan.memory["grasp"].copy()]
+    seen = [plan.memory.grasp.copy()]
     for _ in range(2):
         cab.retry_grasp(ctx, close, "closed on nothing")
         plan._apply_goto()
         cab.reaim_at_handle(ctx)
         cab.aim_at_next_grasp(ctx)
-        assert min(np.linalg.norm(plan.memory["grasp"] - g) for g in seen) > 0.03  # another place on the bar
-        assert abs(plan.memory["rot"][2, 1]) == pytest.approx(1.0, abs=1e-3)  # still across the level bar
-        seen.append(plan.memory["grasp"].copy())
-    assert len(plan.memory["tried"]) == 3 and plan.memory["extra_depth"] == 0.0
+        assert min(np.linalg.norm(plan.memory.grasp - g) for g in seen) > 0.03  # another place on the bar
+        assert abs(plan.memory.rot[2, 1]) == pytest.approx(1.0, abs=1e-3)  # still across the level bar
+        seen.append(plan.memory.grasp.copy())
+    assert len(plan.memory.tried) == 3 and plan.memory.extra_depth == 0.0
     cab.retry_grasp(ctx, close, "closed on nothing")  # every candidate tried: the middle again, another depth
     plan._apply_goto()
     cab.reaim_at_handle(ctx)
     cab.aim_at_next_grasp(ctx)
-    assert np.linalg.norm(plan.memory["grasp"] - seen[0] + plan.memory["extra_depth"] * plan.memory["normal"]) < 0.02
-    assert plan.memory["extra_depth"] == cab.GRASP.retry_depths[3]
+    assert np.linalg.norm(plan.memory.grasp - seen[0] + plan.memory.extra_depth * plan.memory.normal) < 0.02
+    assert plan.memory.extra_depth == cab.GRASP.retry_depths[3]
 
 
 def test_door_plan_estimates_hinge_and_swing_sign():
@@ -272,17 +272,20 @@ def test_door_plan_estimates_hinge_and_swing_sign():
     plan.act(make_obs(handle_axis="z", handle_center=(-0.33, -0.3, 0.6)))
     m = plan.memory
     # handle near -y edge -> hinge on +y; the free edge (-y) swings toward -x: clockwise, sign -1
-    assert m["door"].hinge[1] > 0.3 and m["door_sign"] == -1.0
+    assert m.door.hinge[1] > 0.3 and m.door_sign == -1.0
     plan = cab.make_door_plan()
     plan.act(make_obs(handle_axis="z", handle_center=(-0.33, 0.3, 0.6)))
-    assert plan.memory["door"].hinge[1] < -0.3 and plan.memory["door_sign"] == 1.0
+    assert plan.memory.door.hinge[1] < -0.3 and plan.memory.door_sign == 1.0
 
 
 def test_factories_return_fresh_plans():
     used = cab.make_door_plan()
     used.act(make_obs(handle_axis="z", handle_center=(-0.33, 0.3, 0.6)))
     fresh = cab.make_door_plan()
-    assert isinstance(fresh, Plan) and used.memory and not fresh.memory  # no state shared between episodes
+    assert isinstance(fresh, Plan) and used.memory.grasp is not None  # no state shared between episodes:
+    assert fresh.memory == cab.CabinetMemory() and fresh.memory is not used.memory
+    used.reset()
+    assert used.memory == cab.CabinetMemory()  # a reset plan starts from an empty memory
     assert fresh.step_count == 0 and fresh.current == used.subtasks[0].name
 
 
@@ -317,14 +320,14 @@ def flush_pull_obs(hole_z=(0.58, 0.62), hole_y=(-0.06, 0.06), spacing=0.006):
 
 
 def test_flush_pull_is_seen_as_a_hole_and_hooked_with_closed_fingers():
-    mem = {}
+    mem = cab.CabinetMemory()
     assert cab.perceive(flush_pull_obs(), mem)
-    assert mem["hook"] is not None and np.allclose(mem["hook"], [0, 0, 1])  # a horizontal hole: hook up
-    est = mem["handle"]
+    assert mem.hook is not None and np.allclose(mem.hook, [0, 0, 1])  # a horizontal hole: hook up
+    est = mem.handle
     assert est.center[2] == pytest.approx(0.60, abs=0.008)  # the hole's middle, not the pocket part seen
     assert est.extent_z == pytest.approx(0.04, abs=0.013) and est.extent_t == pytest.approx(0.12, abs=0.013)
-    assert mem["grasp"][0] == pytest.approx(-0.27 + cab.GRASP.hook_insert, abs=0.002)  # inside the pocket
-    assert abs(mem["rot"][1, 1]) == pytest.approx(1.0, abs=1e-3)  # closed fingers lie along the hole
+    assert mem.grasp[0] == pytest.approx(-0.27 + cab.GRASP.hook_insert, abs=0.002)  # inside the pocket
+    assert abs(mem.rot[1, 1]) == pytest.approx(1.0, abs=1e-3)  # closed fingers lie along the hole
     assert cab.finger_command(mem) == -1.0
     plan = cab.make_drawer_plan()
     action = plan.act(flush_pull_obs())
@@ -332,9 +335,9 @@ def test_flush_pull_is_seen_as_a_hole_and_hooked_with_closed_fingers():
 
 
 def test_protruding_handle_is_not_hooked():
-    mem = {}
+    mem = cab.CabinetMemory()
     cab.perceive(make_obs(), mem)
-    assert mem["hook"] is None and cab.finger_command(mem) == 1.0
+    assert mem.hook is None and cab.finger_command(mem) == 1.0
 
 
 def test_largest_gap_needs_both_sides_and_width():
@@ -352,7 +355,7 @@ def test_sweep_points_lie_along_the_opened_leaf_and_behind_it():
     plan.act(make_obs(handle_axis="z", handle_center=(-0.33, -0.3, 0.6)))  # hinge on +y, opens clockwise
     m = plan.memory
     sweep = next(t for t in plan.subtasks if isinstance(t, cab.SweepLeaf))
-    hinge = m["door"].hinge
+    hinge = m.door.hinge
     closed = sweep.leaf_point(m, 0.0, 0.4, 0.0)
     assert np.allclose(closed - hinge, [0.0, -0.4], atol=0.02)  # along the closed leaf toward the free edge
     opened = sweep.leaf_point(m, math.pi / 2, 0.4, 0.0)

@@ -147,7 +147,7 @@ def make_obs(base_xy, yaw, height, chair_xy, target_xy=(0.0, 0.0), back_dir=None
 
 
 def ctx_for(obs, step=0, memory=None):
-    return Context(obs, DUAL_ARM_ACTION, memory if memory is not None else {}, step)
+    return Context(obs, DUAL_ARM_ACTION, memory if memory is not None else chair.ChairMemory(), step)
 
 
 def test_make_plan_is_fresh_plan():
@@ -160,7 +160,7 @@ def test_perceive_estimates_target_and_chair():
     obs = make_obs((1.8, 0.0), math.pi, 0.9, (0.9, 0.0), target_xy=(0.05, -0.03))
     ctx = ctx_for(obs)
     est = chair.perceive(ctx)
-    assert np.linalg.norm(ctx.memory["target"] - [0.05, -0.03]) < 0.015
+    assert np.linalg.norm(ctx.memory.target - [0.05, -0.03]) < 0.015
     assert est is not None and np.linalg.norm(est.center - [0.9, 0.0]) < 0.05
 
 
@@ -237,18 +237,18 @@ def test_backrest_slice_is_not_taken_for_the_seat():
 
 def test_perceive_carries_estimate_between_cloud_passes_far_from_target():
     obs = make_obs((1.8, 0.0), math.pi, 0.15, (0.9, 0.0))
-    mem = {}
+    mem = chair.ChairMemory()
     first = chair.perceive(ctx_for(obs, 0, mem))
     # next step: the base moved 5 cm toward the target while pushing; the cloud is not processed again
     obs2 = make_obs((1.75, 0.0), math.pi, 0.15, (0.85, 0.0))
     second = chair.perceive(ctx_for(obs2, 1, mem), may_skip=True, moves_with_base=True)
-    assert mem["chair_fresh_step"] == 0
+    assert mem.chair_fresh_step == 0
     assert np.allclose(second.center, first.center + [-0.05, 0.0])
     # near the target every step is fresh
     obs3 = make_obs((1.0, 0.0), math.pi, 0.15, (0.1, 0.0))
-    mem["chair"] = mem["chair_now"] = cp.ChairEstimate(np.array([0.1, 0.0]), 0.47, np.zeros((0, 2)), np.zeros((0, 3)))
+    mem.chair = mem.chair_now = cp.ChairEstimate(np.array([0.1, 0.0]), 0.47, np.zeros((0, 2)), np.zeros((0, 3)))
     chair.perceive(ctx_for(obs3, 2, mem), may_skip=True)
-    assert mem["chair_fresh_step"] == 2
+    assert mem.chair_fresh_step == 2
 
 
 def test_push_speed_limit_falls_with_the_push_height_but_not_below_what_the_time_left_needs():
@@ -266,9 +266,9 @@ def test_push_speed_limit_falls_with_the_push_height_but_not_below_what_the_time
 
 def test_push_gives_up_with_a_reason_when_the_chair_tipped_over():
     obs = make_obs((1.8, 0.0), math.pi, 0.15, (0.9, 0.0))
-    memory = {}
+    memory = chair.ChairMemory()
     assert chair.Push()(ctx_for(obs, memory=memory)) is not None  # upright: pushes, remembers the chair's height
-    memory["chair_top0"] += chair.TUNING.tipped_drop + 0.05  # as if the top now lay that much lower
+    memory.chair_top0 += chair.TUNING.tipped_drop + 0.05  # as if the top now lay that much lower
     push = chair.Push()
     assert push(ctx_for(obs, step=1, memory=memory)) is None
-    assert "tipped over" in push.failure and memory["tipped"]
+    assert "tipped over" in push.failure and memory.tipped

@@ -77,8 +77,11 @@ def test_goto_is_a_transition_from_the_next_step_and_finish_after_keeps_the_step
     # First, Retry (jumps back), First again, Retry (finishes with its own step), then Last
     assert fingers == [0.5, -1.0, 0.5, 0.25, 0.75]
     assert plan.current == "Last" and plan.log == ["step 1: -> First (try again)"]
-    with pytest.raises(ValueError, match="no sub-task"):
+    with pytest.raises(ValueError, match="0 sub-tasks 'Nowhere'"):
         plan.request_goto("Nowhere")
+    assert plan.request_goto(Retry) == "Retry"  # by reference: the plan's one sub-task of that class
+    with pytest.raises(ValueError, match="2 sub-tasks 'Constant'"):
+        plan.request_goto(Constant)
     with pytest.raises(ValueError, match="unique"):
         Plan([Constant(1, 0.5, "Same"), Constant(1, 0.5, "Same")], SINGLE_ARM_ACTION)
 

@@ -106,22 +106,36 @@ def tips_base_frame(obs) -> dict:
     return out
 
 
+@dataclass
+class BucketMemory:
+    """What the MoveBucket plan's steps share in one episode (world frame, m, rad; base-frame where named)."""
+    bucket: Optional[object] = None  # bucket_perception's estimate, frozen by Perceive
+    platform: Optional[object] = None
+    platform_xy: Optional[np.ndarray] = None  # the target platform's centre
+    platform_top: float = PLATFORM_TOP_Z
+    approach_yaw: float = 0.0  # base yaw facing the bucket
+    q: Optional[dict] = None  # arm joint targets per stage ("wide", "pre", "grip") and side
+    ik_error: float = 0.0  # m: the worst position error of those targets
+    perception_failed: Optional[str] = None  # why Perceive froze no estimate
+    grip_gap: Optional[float] = None  # m between the fingertips once squeezed (an empty grip closes further)
+    held_offset: Optional[np.ndarray] = None  # (2,) the bucket's centre in the base frame while held
+    grip_height: Optional[float] = None  # the lift height at the grip
+    carry_timeout: Optional[float] = None  # m from the target when the carry ran out of steps; None: it arrived
+
+
 class BucketStep(SubTask):
     """Common helpers: an action with both arms driven to joint targets, fingers open.
 
-    Once any step of the plan failed (memory["failed"]), the remaining steps are skipped (Idle still runs).
+    Once any step of the plan failed (the plan's failure), the remaining steps are skipped (Idle still runs).
     """
 
     skip_after_failure = True
 
     def __call__(self, ctx):
-        if self.skip_after_failure and ctx.memory.get("failed") and not self.done:
+        if self.skip_after_failure and ctx.plan is not None and ctx.plan.failure and not self.done:
             self.done = True
             return None
-        out = super().__call__(ctx)
-        if self.failure is not None:
-            ctx.memory.setdefault("failed", f"{self.name}: {self.failure}")
-        return out
+        return super().__call__(ctx)
 
     def new_action(self, ctx, q_targets: Optional[dict] = None, fingers: float = TUNING.fingers) -> np.ndarray:
         action = ctx.zeros(fingers)
@@ -137,18 +151,18 @@ def perceive(ctx) -> None:
     xyz, rgb = obs.scene_colors(0.005)
     bucket = estimate_bucket(xyz, rgb, obs.base_xy)
     if bucket is None:
-        mem["perception_failed"] = "no bucket cluster above the platform height"
+        mem.perception_failed = "no bucket cluster above the platform height"
         return
     platform = estimate_platform(xyz, bucket.center, 0.3, viewer_xy=obs.base_xy)
-    mem["bucket"], mem["platform"] = bucket, platform
-    mem["platform_xy"] = platform.center.copy()
-    mem["platform_top"] = PLATFORM_TOP_Z
+    mem.bucket, mem.platform = bucket, platform
+    mem.platform_xy = platform.center.copy()
+    mem.platform_top = PLATFORM_TOP_Z
     toward = bucket.center - obs.base_xy
-    mem["approach_yaw"] = math.atan2(toward[1], toward[0])
+    mem.approach_yaw = math.atan2(toward[1], toward[0])
     plan_arm_targets(mem, bucket)
 
 
-def plan_arm_targets(mem: dict, bucket) -> None:
+def plan_arm_targets(mem: BucketMemory, bucket) -> None:
     targets = {"wide": {}, "pre": {}, "grip": {}}
     errors = []
     wide_y = max(TUNING.wide_lateral, bucket.outer_half_width + TUNING.wide_clearance)
@@ -162,8 +176,8 @@ def plan_arm_targets(mem: dict, bucket) -> None:
         q_grip, pe2, re2 = solve_press_ik(side, TUNING.grasp_height, grip, q_pre, iters=40)
         targets["wide"][side], targets["pre"][side], targets["grip"][side] = q_wide, q_pre, q_grip
         errors.append(max(pe0, pe, pe2))
-    mem["q"] = targets
-    mem["ik_error"] = float(max(errors))
+    mem.q = targets
+    mem.ik_error = float(max(errors))
 
 
 class Approach(BucketStep):
@@ -180,12 +194,12 @@ class Approach(BucketStep):
 
     def act(self, ctx):
         mem, obs = ctx.memory, ctx.obs
-        if "bucket" not in mem:
-            self.failure = mem.get("perception_failed", "no bucket estimate")
+        if mem.bucket is None:
+            self.failure = mem.perception_failed or "no bucket estimate"
             return None
-        yaw_t = mem["approach_yaw"]
+        yaw_t = mem.approach_yaw
         toward = np.array([math.cos(yaw_t), math.sin(yaw_t)])
-        base_t = mem["bucket"].center - TUNING.dist * toward
+        base_t = mem.bucket.center - TUNING.dist * toward
         error = base_t - obs.base_xy
         velocity = TUNING.approach_gain * error
         speed = np.linalg.norm(velocity)
@@ -193,11 +207,11 @@ class Approach(BucketStep):
             velocity *= TUNING.approach_speed / speed
         eyaw = wrap_angle(yaw_t - obs.yaw)
         stage = "pre" if self._wide_done else "wide"
-        action = self.new_action(ctx, mem["q"][stage])
+        action = self.new_action(ctx, mem.q[stage])
         yaw_rate = float(np.clip(TUNING.approach_yaw_gain * eyaw, -TUNING.approach_yaw_rate_max, TUNING.approach_yaw_rate_max))
         base_command(obs, action, velocity, yaw_rate)
         lift_command(obs, action, TUNING.grasp_height)
-        arm_err = max(np.max(np.abs(mem["q"][stage][side] - obs.arm_qpos(side))) for side in SIDES)
+        arm_err = max(np.max(np.abs(mem.q[stage][side] - obs.arm_qpos(side))) for side in SIDES)
         lift_error = abs(obs.height - TUNING.grasp_height)
         xy_tolerance, yaw_tolerance, lift_tolerance = TUNING.settled_tolerance
         settled = np.linalg.norm(error) < xy_tolerance and abs(eyaw) < yaw_tolerance and lift_error < lift_tolerance
@@ -218,16 +232,16 @@ class Squeeze(BucketStep):
 
     def act(self, ctx):
         mem, obs = ctx.memory, ctx.obs
-        action = self.new_action(ctx, mem["q"]["grip"])
+        action = self.new_action(ctx, mem.q["grip"])
         lift_command(obs, action, TUNING.grasp_height)
         qvel = np.concatenate([obs.agent[obs.layout.arm_qvel(side)] for side in SIDES])
         if self.steps >= self.max_steps or (self.steps >= self.min_steps and np.max(np.abs(qvel)) < TUNING.arms_still):
             tips = tips_base_frame(obs)
             gap = tips["left"][1] - tips["right"][1]
-            mem["grip_gap"] = float(gap)
-            c_base = obs.to_base_frame(np.append(mem["bucket"].center, 0.0)[None])[0]
-            mem["held_offset"] = np.array([c_base[0], 0.5 * (tips["left"][1] + tips["right"][1])])
-            mem["grip_height"] = obs.height
+            mem.grip_gap = float(gap)
+            c_base = obs.to_base_frame(np.append(mem.bucket.center, 0.0)[None])[0]
+            mem.held_offset = np.array([c_base[0], 0.5 * (tips["left"][1] + tips["right"][1])])
+            mem.grip_height = obs.height
             return None
         return action
 
@@ -241,19 +255,19 @@ class LiftHold(BucketStep):
 
     def act(self, ctx):
         mem, obs = ctx.memory, ctx.obs
-        empty_gap = 2 * max(mem["bucket"].half_width - TUNING.squeeze_depth, TUNING.min_empty_gap)
-        if mem["grip_gap"] < empty_gap + TUNING.empty_gap_margin:
-            self.failure = f"hands closed on nothing (gap {mem['grip_gap']:.3f} m)"
+        empty_gap = 2 * max(mem.bucket.half_width - TUNING.squeeze_depth, TUNING.min_empty_gap)
+        if mem.grip_gap < empty_gap + TUNING.empty_gap_margin:
+            self.failure = f"hands closed on nothing (gap {mem.grip_gap:.3f} m)"
             return None
-        if obs.height >= mem["grip_height"] + self.until or self.steps >= self.max_steps:
+        if obs.height >= mem.grip_height + self.until or self.steps >= self.max_steps:
             return None
-        action = self.new_action(ctx, mem["q"]["grip"])
-        lift_command(obs, action, mem["grip_height"] + TUNING.lift_by)
+        action = self.new_action(ctx, mem.q["grip"])
+        lift_command(obs, action, mem.grip_height + TUNING.lift_by)
         return action
 
 
 def held_bucket_xy(obs, mem) -> np.ndarray:
-    return obs.base_xy + rot_2d(obs.yaw) @ mem["held_offset"]
+    return obs.base_xy + rot_2d(obs.yaw) @ mem.held_offset
 
 
 class Carry(BucketStep):
@@ -265,7 +279,7 @@ class Carry(BucketStep):
 
     def act(self, ctx):
         mem, obs = ctx.memory, ctx.obs
-        target = mem["platform_xy"]
+        target = mem.platform_xy
         error = target - held_bucket_xy(obs, mem)
         to_p = target - obs.base_xy
         yaw_t = math.atan2(to_p[1], to_p[0])
@@ -275,19 +289,19 @@ class Carry(BucketStep):
         if speed > TUNING.max_base:
             velocity *= TUNING.max_base / speed
         # until the bucket is high enough, do not move toward the platform
-        high = obs.height >= mem["grip_height"] + TUNING.lift_by - TUNING.carry_high_margin
+        high = obs.height >= mem.grip_height + TUNING.lift_by - TUNING.carry_high_margin
         if not high and np.linalg.norm(error) < TUNING.carry_hold_back:
             velocity *= 0.0
         yaw_rate = float(np.clip(TUNING.carry_yaw_gain * eyaw, -TUNING.carry_yaw_rate_max, TUNING.carry_yaw_rate_max))
-        action = self.new_action(ctx, mem["q"]["grip"])
+        action = self.new_action(ctx, mem.q["grip"])
         base_command(obs, action, velocity, yaw_rate)
-        lift_command(obs, action, mem["grip_height"] + TUNING.lift_by)
+        lift_command(obs, action, mem.grip_height + TUNING.lift_by)
         base_speed = np.linalg.norm(obs.agent[obs.layout.base_velocity])
         arrived = (np.linalg.norm(error) < self.tol and abs(eyaw) < TUNING.carry_yaw_tolerance
                    and base_speed < TUNING.carry_still and high)
         if arrived or self.steps >= self.max_steps:
             if self.steps >= self.max_steps:
-                mem["carry_timeout"] = float(np.linalg.norm(error))
+                mem.carry_timeout = float(np.linalg.norm(error))
             return None
         return action
 
@@ -306,10 +320,10 @@ class Lower(BucketStep):
 
     def act(self, ctx):
         mem, obs = ctx.memory, ctx.obs
-        target_h = mem["grip_height"] + mem["platform_top"] - TUNING.lower_below_top
-        error = mem["platform_xy"] - held_bucket_xy(obs, mem)
+        target_h = mem.grip_height + mem.platform_top - TUNING.lower_below_top
+        error = mem.platform_xy - held_bucket_xy(obs, mem)
         velocity = TUNING.lower_gain * error
-        action = self.new_action(ctx, mem["q"]["grip"])
+        action = self.new_action(ctx, mem.q["grip"])
         base_command(obs, action, np.clip(velocity, -TUNING.lower_speed, TUNING.lower_speed), 0.0)
         lift_command(obs, action, target_h, max_speed=TUNING.lower_lift_speed)
         lift_speed = obs.agent[obs.layout.height_velocity]
@@ -331,7 +345,7 @@ class Release(BucketStep):
         mem, obs = ctx.memory, ctx.obs
         if self.steps >= self.open_steps + self.back_steps:
             return None
-        action = self.new_action(ctx, mem["q"]["pre"])
+        action = self.new_action(ctx, mem.q["pre"])
         lift_command(obs, action, obs.height)
         if self.steps >= self.open_steps:
             action[LAYOUT.base_forward] = TUNING.release_back_speed
@@ -354,9 +368,9 @@ class Idle(BucketStep):
     def diagnose(ctx) -> str:
         """One subsampled look at the cloud after the release: where are the ball and the bucket top."""
         mem, obs = ctx.memory, ctx.obs
-        if mem.get("failed"):
-            return mem["failed"]
-        if "bucket" not in mem:
+        if ctx.plan is not None and ctx.plan.failure:
+            return ctx.plan.failure
+        if mem.bucket is None:
             return "no bucket estimate"
         why = []
         xyz, rgb = obs.scene_colors(0.005)
@@ -366,18 +380,18 @@ class Idle(BucketStep):
             ball = xyz[cy].mean(axis=0)
             if ball[2] < PLATFORM_TOP_Z + 0.03:
                 why.append(f"ball out of the bucket (ball centre z {ball[2]:.2f} m)")
-            elif np.linalg.norm(ball[:2] - mem["platform_xy"]) > 0.3:
+            elif np.linalg.norm(ball[:2] - mem.platform_xy) > 0.3:
                 why.append("bucket not over the platform")
-        near = (np.linalg.norm(xyz[:, :2] - mem["platform_xy"], axis=1) < 0.45) & (xyz[:, 2] > PLATFORM_TOP_Z + 0.01) & ~cy
-        expected = mem["bucket"].rim_z + PLATFORM_TOP_Z
+        near = (np.linalg.norm(xyz[:, :2] - mem.platform_xy, axis=1) < 0.45) & (xyz[:, 2] > PLATFORM_TOP_Z + 0.01) & ~cy
+        expected = mem.bucket.rim_z + PLATFORM_TOP_Z
         if near.sum() >= 20:
             top = float(np.percentile(xyz[near, 2], 99))
             if abs(top - expected) > 0.05:
                 why.append(f"bucket tilted or lying (top at {top:.2f} m, upright {expected:.2f} m)")
         else:
             why.append("no bucket points over the platform")
-        if "carry_timeout" in mem:
-            why.append(f"carry timed out {mem['carry_timeout']:.2f} m from the target")
+        if mem.carry_timeout is not None:
+            why.append(f"carry timed out {mem.carry_timeout:.2f} m from the target")
         return "not a success after the release: " + ("; ".join(why) if why else "unknown (bucket not static?)")
 
 
@@ -392,4 +406,4 @@ def make_plan() -> Plan:
         Release(),
         Idle(),
     ]
-    return Plan(subtasks, LAYOUT)
+    return Plan(subtasks, LAYOUT, memory=BucketMemory)

@@ -15,7 +15,7 @@ and base together along the arc about the estimated hinge, turning with the leaf
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable, Optional
 
 import numpy as np
@@ -122,6 +122,43 @@ DRAWER = DrawerTuning()
 DOOR = DoorTuning()
 
 
+@dataclass
+class CabinetMemory:
+    """What the cabinet plans' sub-tasks share in one episode (world frame, m, rad). Perceive fills the grasp
+    geometry; a retry changes the attempt's fields; the door plan adds the leaf's geometry and its rest copies."""
+    # the front and the handle, as perceived
+    normal: Optional[np.ndarray] = None  # the front's horizontal unit normal, toward the robot (turned with a leaf)
+    lateral: Optional[np.ndarray] = None  # the in-plane horizontal axis, up x normal
+    handle: Optional[cp.HandleEstimate] = None
+    hook: Optional[np.ndarray] = None  # a flush pull: the direction the closed fingers hook across its hole; else None
+    # this attempt's grasp
+    grasp: Optional[np.ndarray] = None  # fingertip-centre target
+    rot: Optional[np.ndarray] = None  # hand rotation (columns x, y, z: approach z = -normal)
+    yaw_t: float = 0.0  # base yaw facing the front
+    base_xy: Optional[np.ndarray] = None  # base stance that puts the grasp at the comfortable reach
+    lift: float = 0.0  # lift height for it
+    retries: int = 0
+    extra_depth: float = 0.0  # m further in (or out) than the grasp, this attempt
+    extra_offset: float = 0.0  # m across a flush pull's hole, this attempt
+    tried: set = field(default_factory=set)  # keys of the grasp candidates tried (grasp_candidates.GraspCandidate.key)
+    hold_target: Optional[np.ndarray] = None  # where the fingertips stopped going in: held while closing
+    opening: Optional[float] = None  # the opening measured at the last step (m for a drawer, rad for a door)
+    finger_hold: float = -1.0  # HoldStill's finger command: closed on the handle, or open after letting go
+    # doors
+    door: Optional[cp.DoorEstimate] = None
+    door_sign: float = 1.0  # the sign of the rotation about +z that opens the leaf
+    theta_grasp: float = 0.0  # the leaf's angle when this grasp was made
+    theta_pull: float = 0.0  # the leaf's angle at the last step of the swing
+    sweep_from: Optional[float] = None  # the angle at which a lost grasp handed over to SweepLeaf; None: no sweep
+    # the door's rest geometry (at the first grasp), which a re-aim turns about the hinge
+    normal0: Optional[np.ndarray] = None
+    lateral0: Optional[np.ndarray] = None
+    rot0: Optional[np.ndarray] = None
+    yaw0: float = 0.0
+    grasp0: Optional[np.ndarray] = None
+    hook0: Optional[np.ndarray] = None
+
+
 # ----------------------------------------------------------------------------------------- perception
 
 
@@ -145,27 +182,27 @@ def hook_direction(est: cp.HandleEstimate, lateral: np.ndarray) -> np.ndarray:
     return cp.UP.copy() if not est.vertical else lateral.copy()
 
 
-def hook_travel(memory: dict, tuning: GraspTuning = GRASP) -> float:
-    est = memory["handle"]
-    across = est.extent_t if memory["hook"] @ cp.UP < 0.5 else est.extent_z
+def hook_travel(memory: CabinetMemory, tuning: GraspTuning = GRASP) -> float:
+    est = memory.handle
+    across = est.extent_t if memory.hook @ cp.UP < 0.5 else est.extent_z
     return 0.5 * across + tuning.hook_reach
 
 
-def grasp_target(est: cp.HandleEstimate, normal: np.ndarray, memory: dict, tuning: GraspTuning = GRASP) -> np.ndarray:
+def grasp_target(est: cp.HandleEstimate, normal: np.ndarray, memory: CabinetMemory, tuning: GraspTuning = GRASP) -> np.ndarray:
     """Fingertip centre for a grasp: around the bar, or inside a flush pull's pocket."""
-    depth = tuning.hook_insert if memory.get("hook") is not None else grasp_depth(est, tuning)
+    depth = tuning.hook_insert if memory.hook is not None else grasp_depth(est, tuning)
     return est.center - depth * normal
 
 
-def finger_command(memory: dict) -> float:
+def finger_command(memory: CabinetMemory) -> float:
     """Open to grasp a handle; closed, as one slab, to hook a flush pull."""
-    return -1.0 if memory.get("hook") is not None else 1.0
+    return -1.0 if memory.hook is not None else 1.0
 
 
-def set_base_target(memory: dict, grasp: np.ndarray, tuning: GraspTuning = GRASP) -> None:
+def set_base_target(memory: CabinetMemory, grasp: np.ndarray, tuning: GraspTuning = GRASP) -> None:
     """Where the base stands (and the lift height) to have the grasp point at the comfortable reach."""
-    memory["base_xy"] = grasp[:2] - (rot_z(memory["yaw_t"]) @ np.asarray(tuning.reach))[:2]
-    memory["lift"] = float(np.clip(grasp[2] - tuning.shoulder_z, *tuning.lift_range))
+    memory.base_xy = grasp[:2] - (rot_z(memory.yaw_t) @ np.asarray(tuning.reach))[:2]
+    memory.lift = float(np.clip(grasp[2] - tuning.shoulder_z, *tuning.lift_range))
 
 
 def observe_handle(obs: Observation, normal: np.ndarray, tuning: GraspTuning = GRASP) -> tuple[cp.HandleEstimate, bool]:
@@ -182,10 +219,10 @@ def observe_handle(obs: Observation, normal: np.ndarray, tuning: GraspTuning = G
         return est, True
     center, width, height = hole
     center = center + (est.outer_depth - face) * normal
-    return cp.HandleEstimate(center, est.outer_depth, width, height, height > 1.3 * width, est.n_points), True
+    return cp.HandleEstimate(center, est.outer_depth, width, height, cp.is_vertical(height, width), est.n_points), True
 
 
-def perceive(obs: Observation, memory: dict, tuning: GraspTuning = GRASP) -> bool:
+def perceive(obs: Observation, memory: CabinetMemory, tuning: GraspTuning = GRASP) -> bool:
     """Freeze the front normal, handle and grasp geometry. False when the handle is not visible."""
     handle = obs.points("handle")
     if len(handle) < 3:
@@ -196,16 +233,17 @@ def perceive(obs: Observation, memory: dict, tuning: GraspTuning = GRASP) -> boo
     # a grasp opens across the handle; a hook's closed fingers lie along the hole (their width, not their
     # stacked thickness, has to pass the hole's narrow side)
     opening_axis = lateral if est.vertical != hooking else cp.UP
-    memory["hook"] = hook_direction(est, lateral) if hooking else None
+    memory.hook = hook_direction(est, lateral) if hooking else None
     grasp = grasp_target(est, normal, memory, tuning)
     yaw_t = math.atan2(-normal[1], -normal[0])
     hand_ref = rot_z(yaw_t - obs.yaw) @ obs.hand_pose(SIDE)[:3, :3]  # the current hand turned to face the front
-    memory.update(normal=normal, lateral=lateral, handle=est, grasp=grasp, yaw_t=yaw_t,
-                  rot=cp.grasp_rotation(normal, opening_axis, reference=hand_ref), tried=set())
+    memory.normal, memory.lateral, memory.handle, memory.grasp, memory.yaw_t = normal, lateral, est, grasp, yaw_t
+    memory.rot = cp.grasp_rotation(normal, opening_axis, reference=hand_ref)
+    memory.tried = set()
     if not hooking:  # the first grasp is the handle's middle: its candidate counts as tried
         first = nearest_candidate(handle_candidates(obs, normal, est.center), est.center, opening_axis, normal)
         if first is not None:
-            memory["tried"].add(first.key())
+            memory.tried.add(first.key())
     set_base_target(memory, grasp, tuning)
     return True
 
@@ -231,18 +269,18 @@ def aim_at_next_grasp(ctx: Context, tuning: GraspTuning = GRASP) -> None:
     not tried yet (another part, the other orientation, a long part's end), at the usual depth. Once every
     candidate was tried, the re-aimed grasp stays, at the retry's other depth. Flush pulls keep their own search."""
     obs, memory = ctx.obs, ctx.memory
-    if memory.get("hook") is not None or len(obs.points("handle")) < 3:
+    if memory.hook is not None or len(obs.points("handle")) < 3:
         return
-    normal = memory["normal"]
-    remaining = gc.untried(handle_candidates(obs, normal, memory["grasp"]), memory["tried"])
+    normal = memory.normal
+    remaining = gc.untried(handle_candidates(obs, normal, memory.grasp), memory.tried)
     if not remaining:
         return
     choice = remaining[0]
-    memory["tried"].add(choice.key())
-    memory["extra_depth"] = 0.0
-    memory["grasp"] = choice.center - grasp_depth(memory["handle"], tuning) * normal
-    memory["rot"] = cp.grasp_rotation(normal, choice.opening_axis, reference=memory["rot"])
-    set_base_target(memory, memory["grasp"], tuning)
+    memory.tried.add(choice.key())
+    memory.extra_depth = 0.0
+    memory.grasp = choice.center - grasp_depth(memory.handle, tuning) * normal
+    memory.rot = cp.grasp_rotation(normal, choice.opening_axis, reference=memory.rot)
+    set_base_target(memory, memory.grasp, tuning)
     ctx.log.append(f"step {ctx.step}: next grasp: {choice.kind} of a {choice.length:.2f} m part "
                    f"standing off {choice.standoff:.3f} m")
 
@@ -251,86 +289,86 @@ def reaim_at_handle(ctx: Context, tuning: GraspTuning = GRASP) -> None:
     """After a back-off: the handle where it is seen now (the drawer may have moved), same front normal."""
     obs, memory = ctx.obs, ctx.memory
     if len(obs.points("handle")) >= 3:
-        est, _ = observe_handle(obs, memory["normal"], tuning)
-        memory["handle"] = est
-        memory["grasp"] = grasp_target(est, memory["normal"], memory, tuning)
-    set_base_target(memory, memory["grasp"], tuning)
+        est, _ = observe_handle(obs, memory.normal, tuning)
+        memory.handle = est
+        memory.grasp = grasp_target(est, memory.normal, memory, tuning)
+    set_base_target(memory, memory.grasp, tuning)
 
 
 def estimate_door_geometry(ctx: Context) -> None:
     """Hinge edge and swing direction from the leaf at rest, and the rest geometry the re-aim rotates."""
     memory = ctx.memory
-    door = cp.estimate_door(door_link_points(ctx.obs), memory["handle"].center, memory["normal"])
-    memory["door"] = door
-    hinge_to_edge = -door.hinge_sign * memory["lateral"][:2]  # hinge -> free edge at rest
+    door = cp.estimate_door(door_link_points(ctx.obs), memory.handle.center, memory.normal)
+    memory.door = door
+    hinge_to_edge = -door.hinge_sign * memory.lateral[:2]  # hinge -> free edge at rest
     # opening swings the free edge toward +n: the sign of the rotation about +z
-    cross = hinge_to_edge[0] * memory["normal"][1] - hinge_to_edge[1] * memory["normal"][0]
-    memory["door_sign"] = 1.0 if cross > 0 else -1.0
-    memory["theta_grasp"] = 0.0
-    if memory.get("hook") is not None and memory["handle"].vertical:  # a door's flush pull hooks toward the hinge
-        memory["hook"] = door.hinge_sign * memory["lateral"]
-    memory.update(normal0=memory["normal"].copy(), lateral0=memory["lateral"].copy(), rot0=memory["rot"].copy(),
-                  yaw0=memory["yaw_t"], grasp0=memory["grasp"].copy(),
-                  hook0=None if memory.get("hook") is None else memory["hook"].copy())
+    cross = hinge_to_edge[0] * memory.normal[1] - hinge_to_edge[1] * memory.normal[0]
+    memory.door_sign = 1.0 if cross > 0 else -1.0
+    memory.theta_grasp = 0.0
+    if memory.hook is not None and memory.handle.vertical:  # a door's flush pull hooks toward the hinge
+        memory.hook = door.hinge_sign * memory.lateral
+    memory.normal0, memory.lateral0, memory.rot0 = memory.normal.copy(), memory.lateral.copy(), memory.rot.copy()
+    memory.yaw0, memory.grasp0 = memory.yaw_t, memory.grasp.copy()
+    memory.hook0 = None if memory.hook is None else memory.hook.copy()
 
 
 def reaim_at_door_handle(ctx: Context, tuning: GraspTuning = GRASP, door_tuning: DoorTuning = DOOR) -> None:
     """Re-aim at the handle of the partly open leaf: rotate the rest geometry about the hinge."""
     obs, memory = ctx.obs, ctx.memory
-    door, sign = memory["door"], memory["door_sign"]
-    theta = cp.door_angle(door_link_points(obs), None, door, memory["normal0"])
+    door, sign = memory.door, memory.door_sign
+    theta = cp.door_angle(door_link_points(obs), None, door, memory.normal0)
     low, high = door_tuning.plausible_angle
     if theta is None or not (low < theta < high):
-        theta = memory.get("theta_pull", 0.0)
+        theta = memory.theta_pull
     theta = max(theta, 0.0)
     turn = rot_z(sign * theta)
     hinge = np.r_[door.hinge, 0.0]
-    memory["normal"] = turn @ memory["normal0"]
-    memory["lateral"] = cp.lateral_axis(memory["normal"])
-    memory["rot"] = turn @ memory["rot0"]
-    memory["yaw_t"] = memory["yaw0"] + sign * theta
-    if memory.get("hook0") is not None:
-        memory["hook"] = turn @ memory["hook0"]
-    memory["grasp"] = hinge + turn @ (memory["grasp0"] - hinge)
-    memory["grasp"][2] = memory["grasp0"][2]
-    memory["theta_grasp"] = theta
+    memory.normal = turn @ memory.normal0
+    memory.lateral = cp.lateral_axis(memory.normal)
+    memory.rot = turn @ memory.rot0
+    memory.yaw_t = memory.yaw0 + sign * theta
+    if memory.hook0 is not None:
+        memory.hook = turn @ memory.hook0
+    memory.grasp = hinge + turn @ (memory.grasp0 - hinge)
+    memory.grasp[2] = memory.grasp0[2]
+    memory.theta_grasp = theta
     if len(obs.points("handle")) >= 3:
-        est, _ = observe_handle(obs, memory["normal"], tuning)
-        candidate = grasp_target(est, memory["normal"], memory, tuning)
-        if np.linalg.norm(candidate - memory["grasp"]) < door_tuning.regrasp_match:
-            memory["grasp"] = candidate
-    set_base_target(memory, memory["grasp"], tuning)
+        est, _ = observe_handle(obs, memory.normal, tuning)
+        candidate = grasp_target(est, memory.normal, memory, tuning)
+        if np.linalg.norm(candidate - memory.grasp) < door_tuning.regrasp_match:
+            memory.grasp = candidate
+    set_base_target(memory, memory.grasp, tuning)
 
 
 # ------------------------------------------------------------------------------------------ grasp steps
 
 
-def grasp_point(memory: dict) -> np.ndarray:
+def grasp_point(memory: CabinetMemory) -> np.ndarray:
     """The grasp target of this attempt: deeper or shallower for a handle, shifted across a flush pull's hole."""
-    point = memory["grasp"] - memory.get("extra_depth", 0.0) * memory["normal"]
-    if memory.get("hook") is not None:
-        point = point + memory.get("extra_offset", 0.0) * memory["hook"]
+    point = memory.grasp - memory.extra_depth * memory.normal
+    if memory.hook is not None:
+        point = point + memory.extra_offset * memory.hook
     return point
 
 
 def hold_base_and_lift(ctx: Context, action: np.ndarray) -> tuple[float, float, float]:
     """Keep the base at its grasp stance and the lift at the grasp height; returns their errors."""
     obs, memory = ctx.obs, ctx.memory
-    xy_error, yaw_error = base_servo(obs, ctx.layout, action, memory["base_xy"], memory["yaw_t"])
-    return xy_error, yaw_error, lift_servo(obs, ctx.layout, action, memory["lift"])
+    xy_error, yaw_error = base_servo(obs, ctx.layout, action, memory.base_xy, memory.yaw_t)
+    return xy_error, yaw_error, lift_servo(obs, ctx.layout, action, memory.lift)
 
 
 def retry_grasp(ctx: Context, task: SubTask, why: str, tuning: GraspTuning = GRASP) -> np.ndarray:
     """Open and go back to Backoff for another attempt at another depth, or give up after max_retries."""
     memory = ctx.memory
-    memory["retries"] = memory.get("retries", 0) + 1
-    if memory["retries"] > tuning.max_retries:
+    memory.retries = memory.retries + 1
+    if memory.retries > tuning.max_retries:
         task.failure = f"gave up after {tuning.max_retries} retries ({why})"
-        ctx.goto("HoldStill", task.failure)
+        ctx.goto(HoldStill, task.failure)
     else:
-        memory["extra_depth"] = tuning.retry_depths[min(memory["retries"], len(tuning.retry_depths) - 1)]
-        memory["extra_offset"] = tuning.hook_retry_offsets[min(memory["retries"], len(tuning.hook_retry_offsets) - 1)]
-        ctx.goto("Backoff", f"retry {memory['retries']}: {why}")
+        memory.extra_depth = tuning.retry_depths[min(memory.retries, len(tuning.retry_depths) - 1)]
+        memory.extra_offset = tuning.hook_retry_offsets[min(memory.retries, len(tuning.hook_retry_offsets) - 1)]
+        ctx.goto(Backoff, f"retry {memory.retries}: {why}")
     return ctx.zeros(finger_command(memory))
 
 
@@ -354,7 +392,7 @@ class Perceive(GraspStep):
             return None
         if self.steps >= self.tuning.creep_steps:
             self.failure = "no handle points visible"
-            ctx.goto("HoldStill", self.failure)
+            ctx.goto(HoldStill, self.failure)
             return None
         action = ctx.zeros(1.0)
         action[ctx.layout.base_forward] = self.tuning.creep_speed
@@ -373,7 +411,7 @@ class Backoff(GraspStep):
         self.target = None
 
     def act(self, ctx):
-        if not ctx.memory.get("retries"):
+        if not ctx.memory.retries:
             return None  # the first attempt needs no back-off
         obs = ctx.obs
         if self.target is None:
@@ -398,9 +436,9 @@ class Approach(GraspStep):
         xy_error, yaw_error, lift_error = hold_base_and_lift(ctx, action)
         waiting = np.asarray(tuning.reach) - np.array([tuning.pre_grasp + tuning.approach_extra, 0.0, 0.0])
         world = obs.base_transform()[:3, :3] @ waiting
-        drop = float(np.clip(memory["grasp"][2] - (memory["lift"] + tuning.shoulder_z), -tuning.approach_max_drop, 0.0))
+        drop = float(np.clip(memory.grasp[2] - (memory.lift + tuning.shoulder_z), -tuning.approach_max_drop, 0.0))
         target = np.r_[obs.base_xy + world[:2], obs.height + tuning.shoulder_z + drop]
-        arm_error = arm_servo(obs, ctx.layout, action, SIDE, target, rot_z(obs.yaw - memory["yaw_t"]) @ memory["rot"])
+        arm_error = arm_servo(obs, ctx.layout, action, SIDE, target, rot_z(obs.yaw - memory.yaw_t) @ memory.rot)
         errors = (xy_error, abs(yaw_error), abs(lift_error), arm_error)
         if all(value < tol for value, tol in zip(errors, tuning.approach_tolerance)) or self.steps > tuning.approach_steps:
             return self.finish_after(action)
@@ -414,9 +452,9 @@ class PreGrasp(GraspStep):
         memory, tuning = ctx.memory, self.tuning
         action = ctx.zeros(finger_command(ctx.memory))
         hold_base_and_lift(ctx, action)
-        error = arm_servo(ctx.obs, ctx.layout, action, SIDE, grasp_point(memory) + tuning.pre_grasp * memory["normal"], memory["rot"])
+        error = arm_servo(ctx.obs, ctx.layout, action, SIDE, grasp_point(memory) + tuning.pre_grasp * memory.normal, memory.rot)
         position_tol, rotation_tol = tuning.pregrasp_tolerance
-        aligned = error < position_tol and hand_rotation_error(ctx.obs, SIDE, memory["rot"]) < rotation_tol
+        aligned = error < position_tol and hand_rotation_error(ctx.obs, SIDE, memory.rot) < rotation_tol
         if aligned or self.steps >= tuning.pregrasp_steps:
             return self.finish_after(action)
         return action
@@ -442,10 +480,10 @@ class Insert(GraspStep):
         obs, memory, tuning = ctx.obs, ctx.memory, self.tuning
         action = ctx.zeros(finger_command(ctx.memory))
         hold_base_and_lift(ctx, action)
-        error = arm_servo(obs, ctx.layout, action, SIDE, grasp_point(memory), memory["rot"], max_speed=tuning.insert_speed)
+        error = arm_servo(obs, ctx.layout, action, SIDE, grasp_point(memory), memory.rot, max_speed=tuning.insert_speed)
         stalled = self.steps >= tuning.insert_settle[2] and self.tip_settled(obs)
         if error < tuning.insert_tolerance or stalled or self.steps >= tuning.insert_steps:
-            memory["hold_target"] = obs.tip_center(SIDE)
+            memory.hold_target = obs.tip_center(SIDE)
             return self.finish_after(action)
         return action
 
@@ -459,15 +497,15 @@ class HookBehindLip(GraspStep):
 
     def act(self, ctx):
         obs, memory, tuning = ctx.obs, ctx.memory, self.tuning
-        if memory.get("hook") is None:
+        if memory.hook is None:
             return None
         if self.target is None:
-            self.target = memory["hold_target"] + hook_travel(memory, tuning) * memory["hook"]
+            self.target = memory.hold_target + hook_travel(memory, tuning) * memory.hook
         action = ctx.zeros(-1.0)
         hold_base_and_lift(ctx, action)
-        error = arm_servo(obs, ctx.layout, action, SIDE, self.target, memory["rot"], max_speed=tuning.insert_speed)
+        error = arm_servo(obs, ctx.layout, action, SIDE, self.target, memory.rot, max_speed=tuning.insert_speed)
         if error < tuning.hook_tolerance or self.steps >= tuning.hook_steps:
-            memory["hold_target"] = obs.tip_center(SIDE)
+            memory.hold_target = obs.tip_center(SIDE)
             return self.finish_after(action)
         return action
 
@@ -477,12 +515,12 @@ class Close(GraspStep):
 
     def act(self, ctx):
         memory = ctx.memory
-        if memory.get("hook") is not None:
+        if memory.hook is not None:
             return None
         action = ctx.zeros(1.0)
         action[ctx.layout.fingers(SIDE)] = -1.0
         hold_base_and_lift(ctx, action)
-        arm_servo(ctx.obs, ctx.layout, action, SIDE, memory["hold_target"], memory["rot"])
+        arm_servo(ctx.obs, ctx.layout, action, SIDE, memory.hold_target, memory.rot)
         if self.steps + 1 >= self.tuning.close_steps:
             if np.min(ctx.obs.finger_qpos(SIDE)) < self.tuning.finger_closed:
                 return retry_grasp(ctx, self, "closed on nothing", self.tuning)
@@ -490,10 +528,10 @@ class Close(GraspStep):
         return action
 
 
-def slipped(obs: Observation, memory: dict, tuning: GraspTuning = GRASP) -> bool:
+def slipped(obs: Observation, memory: CabinetMemory, tuning: GraspTuning = GRASP) -> bool:
     """Fingers closed past the handle: the grasp was lost (a hook keeps its fingers closed, so only the motion
     checks of the opening steps can tell it slipped)."""
-    if memory.get("hook") is not None:
+    if memory.hook is not None:
         return False
     return bool(np.min(obs.finger_qpos(SIDE)) < tuning.finger_closed * tuning.slip_finger_fraction)
 
@@ -521,16 +559,16 @@ class PullDrawer(OpeningMotion):
     def __init__(self, tuning: DrawerTuning = DRAWER, grasp: GraspTuning = GRASP):
         super().__init__(tuning, grasp)
 
-    def begin(self, obs: Observation, memory: dict) -> None:
+    def begin(self, obs: Observation, memory: CabinetMemory) -> None:
         base_tf = obs.base_transform()
         self.start = {"tip_b": base_tf[:3, :3].T @ (obs.tip_center(SIDE) - base_tf[:3, 3]),
-                      "rot_b": base_tf[:3, :3].T @ memory["rot"], "tip": obs.tip_center(SIDE),
-                      "front": cp.front_depth(door_link_points(obs), None, memory["normal"]) or 0.0,
+                      "rot_b": base_tf[:3, :3].T @ memory.rot, "tip": obs.tip_center(SIDE),
+                      "front": cp.front_depth(door_link_points(obs), None, memory.normal) or 0.0,
                       "line_xy": obs.base_xy.copy()}
 
     def act(self, ctx):
         obs, memory, layout, tuning = ctx.obs, ctx.memory, ctx.layout, self.tuning
-        normal = memory["normal"]
+        normal = memory.normal
         action = ctx.zeros(1.0)
         action[layout.fingers(SIDE)] = -1.0
         if not self.start:
@@ -541,22 +579,22 @@ class PullDrawer(OpeningMotion):
         # keep the base on the pull line through its start, facing the front, and back it away along n
         offset = obs.base_xy - start["line_xy"]
         lateral = offset - (offset @ normal[:2]) * normal[:2]
-        base_servo(obs, layout, action, obs.base_xy - lateral, memory["yaw_t"])
+        base_servo(obs, layout, action, obs.base_xy - lateral, memory.yaw_t)
         forward, left = world_to_ego(speed * 0.5 * normal[:2], obs.yaw)
         action[layout.base_forward] += forward / 0.5
         action[layout.base_left] += left / 0.5
         base_tf = obs.base_transform()
         # a hook pulls by pressing into the lip (friction), so its target stays past where it stopped
-        press = self.grasp.hook_press * memory["hook"] if memory.get("hook") is not None else 0.0
+        press = self.grasp.hook_press * memory.hook if memory.hook is not None else 0.0
         arm_servo(obs, layout, action, SIDE, base_tf[:3, :3] @ start["tip_b"] + base_tf[:3, 3] + press, base_tf[:3, :3] @ start["rot_b"])
         front = cp.front_depth(door_link_points(obs), None, normal)
         opening = (front - start["front"]) if front is not None else None
         hand_travel = float((obs.tip_center(SIDE) - start["tip"]) @ normal)
         self.history.append(opening if opening is not None else hand_travel)
-        memory["opening"] = self.history[-1]
+        memory.opening = self.history[-1]
         if slipped(obs, memory, self.grasp) or (opening is not None and hand_travel - opening > tuning.slip_gap):
             if opening is not None and opening > 0.0:
-                memory["grasp"] = memory["grasp"] + opening * normal
+                memory.grasp = memory.grasp + opening * normal
             return retry_grasp(ctx, self, slip_reason(memory), self.grasp)
         history, window = self.history, tuning.stall_window
         at_limit = (step > tuning.min_steps and len(history) > window and history[-1] - history[-1 - window] < tuning.stall_progress
@@ -580,21 +618,21 @@ class SwingDoor(OpeningMotion):
 
     def act(self, ctx):
         obs, memory, layout, tuning = ctx.obs, ctx.memory, ctx.layout, self.tuning
-        door, sign = memory["door"], memory["door_sign"]
+        door, sign = memory.door, memory.door_sign
         hinge = door.hinge
         action = ctx.zeros(1.0)
         action[layout.fingers(SIDE)] = -1.0
         tip = obs.tip_center(SIDE)
         if not self.start:
-            self.start = {"rel": tip[:2] - hinge, "z": tip[2], "rot": memory["rot"], "yaw": memory["yaw_t"],
-                          "theta": memory["theta_grasp"]}
+            self.start = {"rel": tip[:2] - hinge, "z": tip[2], "rot": memory.rot, "yaw": memory.yaw_t,
+                          "theta": memory.theta_grasp}
         start = self.start
         radius0 = float(np.linalg.norm(start["rel"]))
         radius = float(np.linalg.norm(tip[:2] - hinge))
         swung = sign * signed_angle(start["rel"], tip[:2] - hinge)  # opening since the grasp
         theta = start["theta"] + swung
         self.history.append(theta)
-        memory["opening"] = theta
+        memory.opening = theta
         lead = min(tuning.lead, tuning.max_lead_distance / max(radius0, 0.1))
         if theta > tuning.slow_from:  # the limit is near: do not slam into it
             lead *= tuning.slow_lead_factor
@@ -603,22 +641,22 @@ class SwingDoor(OpeningMotion):
         base_yaw = start["yaw"] + sign * command
         base_xy = target_xy - (rot_z(base_yaw) @ np.asarray(self.grasp.reach))[:2]
         base_servo(obs, layout, action, base_xy, base_yaw, gain=tuning.base_gain, yaw_gain=tuning.base_gain)
-        lift_servo(obs, layout, action, memory["lift"])
-        press = 0.0 if memory.get("hook") is None else self.grasp.hook_press * rot_z(sign * swung) @ memory["hook"]
+        lift_servo(obs, layout, action, memory.lift)
+        press = 0.0 if memory.hook is None else self.grasp.hook_press * rot_z(sign * swung) @ memory.hook
         arm_servo(obs, layout, action, SIDE, np.r_[target_xy, start["z"]] + press, rot_z(sign * command) @ start["rot"])
         if slipped(obs, memory, self.grasp) or abs(radius - radius0) > tuning.slip_radius:
             history, window = self.history, tuning.stall_window
             halted = len(history) > window and history[-1] - history[-1 - window] < tuning.stall_progress
             if theta > tuning.slow_from and halted:  # torn off at the limit, the leaf stopped: let go, stay still
-                memory["finger_hold"] = 1.0
+                memory.finger_hold = 1.0
                 self.failure = f"the grasp came off at {theta:.2f} rad, the leaf stopped there: let go"
                 return None
             if theta >= tuning.sweep_from:  # open wide enough to push it on from behind: no grip needed
-                memory["sweep_from"] = theta
-                ctx.goto("SweepLeaf", f"{slip_reason(memory)} at {theta:.2f} rad: sweep it open from behind")
+                memory.sweep_from = theta
+                ctx.goto(SweepLeaf, f"{slip_reason(memory)} at {theta:.2f} rad: sweep it open from behind")
                 return ctx.zeros(1.0)
             return retry_grasp(ctx, self, slip_reason(memory), self.grasp)
-        memory["theta_pull"] = theta
+        memory.theta_pull = theta
         history, window = self.history, tuning.stall_window
         step = self.steps + 1
         stalled = (step > tuning.min_steps and len(history) > window and history[-1] - history[-1 - window] < tuning.stall_progress
@@ -632,8 +670,8 @@ class SwingDoor(OpeningMotion):
         return np.clip(action, -1, 1)
 
 
-def slip_reason(memory: dict) -> str:
-    return "the hook slipped out of the pull while pulling" if memory.get("hook") is not None else "slipped while pulling"
+def slip_reason(memory: CabinetMemory) -> str:
+    return "the hook slipped out of the pull while pulling" if memory.hook is not None else "slipped while pulling"
 
 
 class SweepLeaf(SubTask):
@@ -653,30 +691,30 @@ class SweepLeaf(SubTask):
 
     def leaf_angle(self, ctx) -> float:
         memory, tuning = ctx.memory, self.tuning
-        theta = cp.door_angle(door_link_points(ctx.obs), None, memory["door"], memory["normal0"])
+        theta = cp.door_angle(door_link_points(ctx.obs), None, memory.door, memory.normal0)
         low, high = tuning.plausible_angle
         if theta is not None and low < theta < high:
             self.theta = theta
-        return self.theta if self.theta is not None else memory["sweep_from"]
+        return self.theta if self.theta is not None else memory.sweep_from
 
-    def leaf_point(self, memory: dict, theta: float, radius: float, behind: float) -> np.ndarray:
+    def leaf_point(self, memory: CabinetMemory, theta: float, radius: float, behind: float) -> np.ndarray:
         """A point `radius` from the hinge along the leaf at `theta`, `behind` metres off its back face."""
-        door, sign = memory["door"], memory["door_sign"]
+        door, sign = memory.door, memory.door_sign
         turn = rot_2d(sign * theta)
-        along = turn @ (-door.hinge_sign * memory["lateral0"][:2])
-        out = turn @ memory["normal0"][:2]
+        along = turn @ (-door.hinge_sign * memory.lateral0[:2])
+        out = turn @ memory.normal0[:2]
         return door.hinge + radius * along - behind * out
 
     def act(self, ctx):
         obs, memory, layout, tuning = ctx.obs, ctx.memory, ctx.layout, self.tuning
-        if "sweep_from" not in memory:
+        if memory.sweep_from is None:
             return None  # the swing ended by itself
         theta = self.leaf_angle(ctx)
         self.history.append(theta)
-        width = memory["door"].width
+        width = memory.door.width
         action = ctx.zeros(-1.0)
-        lift_servo(obs, layout, action, memory["lift"])
-        z = memory["grasp0"][2]
+        lift_servo(obs, layout, action, memory.lift)
+        z = memory.grasp0[2]
         if self.stage == "release":  # open and pull the hand straight back off the handle
             action[layout.fingers(SIDE)] = 1.0
             hand = obs.hand_pose(SIDE)
@@ -692,9 +730,9 @@ class SweepLeaf(SubTask):
         error = np.inf
         if waypoints:
             target = waypoints[min(self.stage_steps // tuning.sweep_waypoint_steps, len(waypoints) - 1)]
-            base_xy = target - (rot_z(memory["yaw0"]) @ np.asarray(self.grasp.reach))[:2]
-            base_servo(obs, layout, action, base_xy, memory["yaw0"], gain=tuning.base_gain, yaw_gain=tuning.base_gain)
-            error = arm_servo(obs, layout, action, SIDE, np.r_[target, z], memory["rot0"])
+            base_xy = target - (rot_z(memory.yaw0) @ np.asarray(self.grasp.reach))[:2]
+            base_servo(obs, layout, action, base_xy, memory.yaw0, gain=tuning.base_gain, yaw_gain=tuning.base_gain)
+            error = arm_servo(obs, layout, action, SIDE, np.r_[target, z], memory.rot0)
         self.stage_steps += 1
         if self.stage == "release":
             stage_done = self.stage_steps >= tuning.sweep_release_steps
@@ -712,8 +750,8 @@ class SweepLeaf(SubTask):
         stalled = self.stage == "push" and self.stage_steps > tuning.min_steps and len(self.history) > window and (
             self.history[-1] - self.history[-1 - window] < tuning.stall_progress)
         if theta >= tuning.goal - tuning.goal_margin or stalled:
-            self.failure = f"swept the leaf from {memory['sweep_from']:.2f} to {theta:.2f} rad, where it stopped"
-            memory["finger_hold"] = -1.0
+            self.failure = f"swept the leaf from {memory.sweep_from:.2f} to {theta:.2f} rad, where it stopped"
+            memory.finger_hold = -1.0
             return None
         return np.clip(action, -1, 1)
 
@@ -722,7 +760,7 @@ class HoldStill(SubTask):
     """Keep still until the episode ends (fingers closed on the handle, or open after letting go)."""
 
     def act(self, ctx):
-        return ctx.zeros(ctx.memory.get("finger_hold", -1.0))
+        return ctx.zeros(ctx.memory.finger_hold)
 
 
 def grasp_steps(then: Optional[Callable[[Context], None]] = None, reaim: Callable[[Context], None] = reaim_at_handle,
@@ -732,9 +770,9 @@ def grasp_steps(then: Optional[Callable[[Context], None]] = None, reaim: Callabl
 
 
 def make_drawer_plan() -> Plan:
-    return Plan(grasp_steps() + [PullDrawer(), HoldStill()], SINGLE_ARM_ACTION, idle_fingers=-1.0)
+    return Plan(grasp_steps() + [PullDrawer(), HoldStill()], SINGLE_ARM_ACTION, idle_fingers=-1.0, memory=CabinetMemory)
 
 
 def make_door_plan() -> Plan:
     return Plan(grasp_steps(estimate_door_geometry, reaim_at_door_handle) + [SwingDoor(), SweepLeaf(), HoldStill()],
-                SINGLE_ARM_ACTION, idle_fingers=-1.0)
+                SINGLE_ARM_ACTION, idle_fingers=-1.0, memory=CabinetMemory)

@@ -13,6 +13,39 @@ UP = np.array([0.0, 0.0, 1.0])
 MAX_POINTS = 1500  # subsample a mask to at most this many points (deterministic stride)
 
 
+@dataclass(frozen=True)
+class PerceptionTuning:
+    """The cabinet perception's thresholds (m, percentiles in 0-100, point counts)."""
+    front_layer_percentile: float = 95.0  # the front panel: link points within front_layer_m of this depth
+    front_layer_m: float = 0.03
+    front_min_points: int = 10
+    front_min_robot_cos: float = 0.5  # a fitted normal more than 60 degrees off the robot direction is implausible
+    handle_outer_layer_m: float = 0.025  # the graspable bar: handle points this close to the outermost
+    handle_extent_percentiles: tuple[float, float] = (3.0, 97.0)
+    vertical_aspect: float = 1.3  # a handle (or hole) this many times taller than wide is vertical
+    face_percentile: float = 97.0  # the face's depth: this percentile of the points along the normal
+    local_face_radius_m: float = 0.12  # the face around a handle: points this close to it in the face plane
+    face_points: int = 800  # subsample for the whole-link face depth
+    hole_band_m: float = 0.012  # a flush pull's hole: face points within this of the row / column through it
+    hole_layer_m: float = 0.008  # face points: within this of the face depth
+    hole_min_gap_m: float = 0.012  # the narrowest hole
+    hole_reach_m: float = 0.03  # a gap must overlap this far around the handle's centre
+    hole_inside_keep: float = 0.6  # the middle share of a span whose rows / columns measure the other side
+    door_edge_percentiles: tuple[float, float] = (1.0, 99.0)  # the leaf's lateral ends
+    door_height_percentiles: tuple[float, float] = (2.0, 98.0)
+    leaf_thickness_m: float = 0.02  # the hinge axis sits this far behind the face
+    angle_points: int = 600  # subsample for the leaf angle
+    angle_min_points: int = 15
+    angle_min_radius_m: float = 0.05  # leaf points this close to the hinge say nothing about its direction
+
+
+PERCEPTION = PerceptionTuning()
+
+
+def is_vertical(height: float, width: float, tuning: PerceptionTuning = PERCEPTION) -> bool:
+    return height > tuning.vertical_aspect * width
+
+
 def subsample(pts: np.ndarray, n: int = MAX_POINTS) -> np.ndarray:
     pts = np.asarray(pts, dtype=np.float64)
     if len(pts) <= n:
@@ -46,20 +79,21 @@ def front_normal(link_pts: np.ndarray, handle_pts: np.ndarray, robot_xy: np.ndar
     """
     ref = handle_pts.mean(axis=0) if len(handle_pts) else (link_pts.mean(axis=0) if len(link_pts) else np.zeros(3))
     to_robot = horizontal_unit(np.r_[robot_xy - ref[:2], 0.0])
-    if len(link_pts) < 10:
+    tuning = PERCEPTION
+    if len(link_pts) < tuning.front_min_points:
         return to_robot
     pts = subsample(link_pts)
     n = to_robot
     for _ in range(2):  # fit, keep the front layer along the current normal, refit
         depth = pts @ n
-        layer = pts[depth > np.percentile(depth, 95) - 0.03]
-        if len(layer) < 10:
+        layer = pts[depth > np.percentile(depth, tuning.front_layer_percentile) - tuning.front_layer_m]
+        if len(layer) < tuning.front_min_points:
             break
         normal, _ = plane_normal(layer)
         normal = horizontal_unit(normal, fallback=n)
         if normal @ to_robot < 0:
             normal = -normal
-        if normal @ to_robot < 0.5:  # implausible (> 60 degrees off the robot direction): keep the prior
+        if normal @ to_robot < tuning.front_min_robot_cos:  # implausible: keep the prior
             break
         n = normal
     return n
@@ -87,30 +121,31 @@ def estimate_handle(handle_pts: np.ndarray, n: np.ndarray) -> HandleEstimate:
     depth = pts @ n
     outer = float(np.max(depth))
     # The graspable bar is the outer part of the handle; posts run back to the panel.
-    front = pts[depth > outer - 0.025]
+    front = pts[depth > outer - PERCEPTION.handle_outer_layer_m]
     if len(front) < 3:
         front = pts
     pt, pz = front @ t, front[:, 2]
-    lo_t, hi_t = np.percentile(pt, [3, 97])
-    lo_z, hi_z = np.percentile(pz, [3, 97])
+    lo_t, hi_t = np.percentile(pt, PERCEPTION.handle_extent_percentiles)
+    lo_z, hi_z = np.percentile(pz, PERCEPTION.handle_extent_percentiles)
     ext_t, ext_z = float(hi_t - lo_t), float(hi_z - lo_z)
     center = (0.5 * (lo_t + hi_t)) * t + (0.5 * (lo_z + hi_z)) * UP
     # along n: place the centre on the outer surface (the caller offsets to the bar's middle)
     center = center + (outer - center @ n) * n
-    vertical = ext_z > 1.3 * ext_t
+    vertical = is_vertical(ext_z, ext_t)
     return HandleEstimate(center, outer, ext_t, ext_z, bool(vertical), len(pts))
 
 
-def local_front_depth(link_pts: np.ndarray, center: np.ndarray, n: np.ndarray, radius: float = 0.12) -> float | None:
+def local_front_depth(link_pts: np.ndarray, center: np.ndarray, n: np.ndarray,
+                      radius: float = PERCEPTION.local_face_radius_m) -> float | None:
     """Depth along n of the front face around `center` (within `radius` in the face plane): a face fitted over a
     whole tall leaf tilts by a few degrees, which over its width is more than a shallow handle's depth."""
     pts = subsample(link_pts)
     offset = pts - center
     in_plane = offset - np.outer(offset @ n, n)
     near = pts[np.linalg.norm(in_plane, axis=1) < radius]
-    if len(near) < 10:
+    if len(near) < PERCEPTION.front_min_points:
         return None
-    return float(np.percentile(near @ n, 97))
+    return float(np.percentile(near @ n, PERCEPTION.face_percentile))
 
 
 def largest_gap(values: np.ndarray, around: float, reach: float, min_gap: float) -> tuple[float, float] | None:
@@ -129,8 +164,9 @@ def largest_gap(values: np.ndarray, around: float, reach: float, min_gap: float)
 
 
 def estimate_hole(link_pts: np.ndarray, est: HandleEstimate, n: np.ndarray, face: float,
-                  band: float = 0.012, layer: float = 0.008, min_gap: float = 0.012,
-                  reach: float = 0.03) -> tuple[np.ndarray, float, float] | None:
+                  band: float = PERCEPTION.hole_band_m, layer: float = PERCEPTION.hole_layer_m,
+                  min_gap: float = PERCEPTION.hole_min_gap_m,
+                  reach: float = PERCEPTION.hole_reach_m) -> tuple[np.ndarray, float, float] | None:
     """A flush pull's hole in the front face: (centre on the face, lateral width, height), from the face points missing
     around the pocket seen through it (the pocket alone is seen only in part: the cameras look down into it).
     None when the face points above and below it do not close the gap."""
@@ -154,7 +190,7 @@ def estimate_hole(link_pts: np.ndarray, est: HandleEstimate, n: np.ndarray, face
     return center, float(lateral[1] - lateral[0]), float(vertical[1] - vertical[0])
 
 
-def inside(values: np.ndarray, span: tuple[float, float], keep: float = 0.6) -> np.ndarray:
+def inside(values: np.ndarray, span: tuple[float, float], keep: float = PERCEPTION.hole_inside_keep) -> np.ndarray:
     """Which values lie in the middle `keep` fraction of span."""
     middle, half = 0.5 * (span[0] + span[1]), 0.5 * keep * (span[1] - span[0])
     return np.abs(values - middle) < half
@@ -181,10 +217,10 @@ def grasp_rotation(n: np.ndarray, opening_axis: np.ndarray, reference: np.ndarra
 
 def front_depth(link_pts: np.ndarray, handle_mask_pts: np.ndarray | None, n: np.ndarray) -> float | None:
     """Depth along n of the link's front face (robust high percentile of non-handle link points)."""
-    if len(link_pts) < 10:
+    if len(link_pts) < PERCEPTION.front_min_points:
         return None
-    pts = subsample(link_pts, 800)
-    return float(np.percentile(pts @ n, 97))
+    pts = subsample(link_pts, PERCEPTION.face_points)
+    return float(np.percentile(pts @ n, PERCEPTION.face_percentile))
 
 
 # ------------------------------------------------------------------------------------------------ doors
@@ -204,17 +240,16 @@ def estimate_door(link_pts: np.ndarray, handle_center: np.ndarray, n: np.ndarray
     pts = subsample(link_pts)
     t = lateral_axis(n)
     pt = pts @ t
-    lo, hi = np.percentile(pt, [1, 99])
+    lo, hi = np.percentile(pt, PERCEPTION.door_edge_percentiles)
     hc = handle_center @ t
     hinge_sign = 1.0 if (hi - hc) > (hc - lo) else -1.0
     hinge_t, free_t = (hi, lo) if hinge_sign > 0 else (lo, hi)
     depth = pts @ n
-    face = float(np.percentile(depth, 97))
-    # The hinge axis sits at the back of the leaf; the leaf is ~2 cm thick.
-    base = face * n - 0.02 * n
+    face = float(np.percentile(depth, PERCEPTION.face_percentile))
+    base = face * n - PERCEPTION.leaf_thickness_m * n  # the hinge axis sits at the back of the leaf
     hinge = (base + hinge_t * t)[:2]
     free = (base + free_t * t)[:2]
-    z_lo, z_hi = np.percentile(pts[:, 2], [2, 98])
+    z_lo, z_hi = np.percentile(pts[:, 2], PERCEPTION.door_height_percentiles)
     return DoorEstimate(hinge, hinge_sign, float(hi - lo), free, (float(z_lo), float(z_hi)))
 
 
@@ -223,15 +258,15 @@ def door_angle(link_pts: np.ndarray, handle_pts: np.ndarray, door: DoorEstimate,
 
     The closed leaf runs from the hinge toward -hinge_sign * t; opening swings it toward +n (outward).
     """
-    if len(link_pts) < 15:
+    if len(link_pts) < PERCEPTION.angle_min_points:
         return None
-    pts = subsample(link_pts, 600)
+    pts = subsample(link_pts, PERCEPTION.angle_points)
     t = lateral_axis(n)
     rel = pts[:, :2] - door.hinge
     a_t = rel @ t[:2] * (-door.hinge_sign)  # along the closed leaf, from the hinge to the free edge
     a_n = rel @ n[:2]  # outward
-    far = np.hypot(a_t, a_n) > 0.05
-    if far.sum() < 10:
+    far = np.hypot(a_t, a_n) > PERCEPTION.angle_min_radius_m
+    if far.sum() < PERCEPTION.front_min_points:
         return None
     # direction of the leaf: principal axis of its points in the (t, n) plane (unbiased by the leaf thickness)
     q = np.column_stack([a_t[far], a_n[far]])

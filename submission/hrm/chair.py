@@ -16,7 +16,7 @@ Strategy (all estimates from the observation):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Optional
 
 import numpy as np
@@ -108,70 +108,91 @@ TUNING = ChairTuning()
 LAST_PUSH_STEP = MAX_EPISODE_STEPS - TUNING.last_push_margin
 
 
+@dataclass
+class ChairMemory:
+    """What the PushChair plan's steps share in one episode (world frame, m)."""
+    scene: Optional[tuple] = None  # this step's non-robot, above-floor points and colours (cp.scene_subset)
+    scene_step: Optional[int] = None  # the step `scene` was computed at
+    target: Optional[np.ndarray] = None  # (2,) the red target's centre
+    target_n: int = 0  # how many red points the kept target fit had
+    target_fallback: bool = False  # no fit yet: the target is the 2021 default (the origin)
+    chair: Optional[cp.ChairEstimate] = None  # the last good chair estimate
+    chair_now: Optional[cp.ChairEstimate] = None  # this step's (None: not seen)
+    chair_step: Optional[int] = None  # the step chair_now is of
+    chair_fresh_step: int = -99  # the last step the cloud was processed for the chair
+    chair_fresh_center: Optional[np.ndarray] = None  # its centre then
+    chair_base_xy: Optional[np.ndarray] = None  # the base position then (a skipped step shifts by the base's motion)
+    chair_top0: Optional[float] = None  # m: the chair's height as first seen
+    chair_hist: list = field(default_factory=list)  # (step, centre) of recent estimates
+    lost: int = 0  # consecutive steps without a chair estimate
+    tipped: bool = False
+    retries: int = 0
+
+
 # ---------------------------------------------------------------- perception (per step, cached on the context)
 
 def _scene(ctx: Context):
     """The step's non-robot, above-floor points (computed once per step)."""
     mem = ctx.memory
-    if mem.get("scene_step") != ctx.step:
-        mem["scene"] = cp.scene_subset(ctx.obs.xyz, ctx.obs.mask("robot"), ctx.obs.rgb)
-        mem["scene_step"] = ctx.step
-    return mem["scene"]
+    if mem.scene_step != ctx.step:
+        mem.scene = cp.scene_subset(ctx.obs.xyz, ctx.obs.mask("robot"), ctx.obs.rgb)
+        mem.scene_step = ctx.step
+    return mem.scene
 
 
 def update_target(ctx: Context) -> None:
     """Fit the red sphere; keep the fit from the view with the most red points (the target is static)."""
     mem = ctx.memory
-    if mem.get("target_n", 0) < TUNING.good_target_points:
+    if mem.target_n < TUNING.good_target_points:
         xyz, rgb = _scene(ctx)
         low = np.flatnonzero(xyz[:, 2] < cp.TARGET_RADIUS + TUNING.target_band)
         red = low[cp.red_mask(rgb[low])]
         red_count = len(red)
-        if red_count >= TUNING.min_target_points and red_count > mem.get("target_n", 0):
+        if red_count >= TUNING.min_target_points and red_count > mem.target_n:
             center = cp.fit_target(xyz[red])
             if center is not None:
-                mem["target"], mem["target_n"] = center, red_count
-                mem.pop("target_fallback", None)
-    if "target" not in mem:
-        mem["target"], mem["target_n"] = np.zeros(2), 0  # 2021 convention as a fallback
-        mem["target_fallback"] = True
+                mem.target, mem.target_n = center, red_count
+                mem.target_fallback = False
+    if mem.target is None:
+        mem.target, mem.target_n = np.zeros(2), 0  # 2021 convention as a fallback
+        mem.target_fallback = True
 
 
 def perceive(ctx: Context, may_skip: bool = False, moves_with_base: bool = False) -> Optional[cp.ChairEstimate]:
-    """This step's chair estimate (None if the chair is not seen); the last good one is in memory['chair'].
+    """This step's chair estimate (None if the chair is not seen); the last good one is in memory.chair.
 
     To keep the decision time low, far from the target (`may_skip`) the cloud is processed only every
     PERCEIVE_EVERY steps; in between the last estimate is carried along (shifted with the base while pushing).
     """
     mem = ctx.memory
-    if mem.get("chair_step") == ctx.step:
-        return mem.get("chair_now")
+    if mem.chair_step == ctx.step:
+        return mem.chair_now
     obs = ctx.obs
-    last = mem.get("chair")
-    if (may_skip and last is not None and mem.get("chair_now") is not None
-            and ctx.step - mem.get("chair_fresh_step", -99) < TUNING.perceive_every
-            and np.linalg.norm(mem["target"] - last.center) > TUNING.fresh_near):
-        shift = obs.base_xy - mem["chair_base_xy"] if moves_with_base else np.zeros(2)
-        est = cp.ChairEstimate(center=mem["chair_fresh_center"] + shift, seat_z=last.seat_z,
+    last = mem.chair
+    if (may_skip and last is not None and mem.chair_now is not None
+            and ctx.step - mem.chair_fresh_step < TUNING.perceive_every
+            and np.linalg.norm(mem.target - last.center) > TUNING.fresh_near):
+        shift = obs.base_xy - mem.chair_base_xy if moves_with_base else np.zeros(2)
+        est = cp.ChairEstimate(center=mem.chair_fresh_center + shift, seat_z=last.seat_z,
                                seat_points=last.seat_points, points=last.points, source=last.source)
-        mem["chair_step"], mem["chair_now"], mem["chair"] = ctx.step, est, est
+        mem.chair_step, mem.chair_now, mem.chair = ctx.step, est, est
         return est
     update_target(ctx)
     xyz, rgb = _scene(ctx)
-    pts = cp.chair_points(xyz, rgb, mem["target"])
+    pts = cp.chair_points(xyz, rgb, mem.target)
     est = cp.estimate_chair(pts, obs.base_xy)
-    mem["chair_step"], mem["chair_now"] = ctx.step, est
+    mem.chair_step, mem.chair_now = ctx.step, est
     if est is not None:
-        mem["chair"] = est
-        mem["lost"] = 0
-        if "chair_top0" not in mem:  # the chair's height as first seen (a percentile: not recomputed every step)
-            mem["chair_top0"] = cp.top_height(est.points)
-        mem["chair_fresh_step"], mem["chair_fresh_center"], mem["chair_base_xy"] = ctx.step, est.center.copy(), obs.base_xy.copy()
-        hist = mem.setdefault("chair_hist", [])
+        mem.chair = est
+        mem.lost = 0
+        if mem.chair_top0 is None:  # the chair's height as first seen (a percentile: not recomputed every step)
+            mem.chair_top0 = cp.top_height(est.points)
+        mem.chair_fresh_step, mem.chair_fresh_center, mem.chair_base_xy = ctx.step, est.center.copy(), obs.base_xy.copy()
+        hist = mem.chair_hist
         hist.append((ctx.step, est.center.copy()))
         del hist[:-TUNING.chair_history]
     else:
-        mem["lost"] = mem.get("lost", 0) + 1
+        mem.lost = mem.lost + 1
     return est
 
 
@@ -256,7 +277,7 @@ class Approach(SubTask):
 
     def act(self, ctx):
         perceive(ctx, may_skip=True)
-        chair = ctx.memory.get("chair")
+        chair = ctx.memory.chair
         if chair is None:
             if self.steps > TUNING.unseen_steps:
                 self.failure = "chair not seen"
@@ -266,7 +287,7 @@ class Approach(SubTask):
             ego_action(TUNING.unseen_back_off, 0.0, 0.0, action)  # back off a little to see it
             return action
         obs = ctx.obs
-        base_xy, chair_xy, target_xy = obs.base_xy, chair.center, ctx.memory["target"]
+        base_xy, chair_xy, target_xy = obs.base_xy, chair.center, ctx.memory.target
         toward_target = unit_2d(target_xy - chair_xy)
         pts_xy = chair.points[:, :2]
         r_back = max(cp.extent_along(pts_xy, chair_xy, -toward_target), TUNING.min_back_extent)
@@ -339,18 +360,18 @@ class Push(SubTask):
         if ctx.step >= LAST_PUSH_STEP or self.steps >= self.max_steps:
             return None
         if est is None:
-            if ctx.memory.get("lost", 0) > TUNING.lost_steps:
+            if ctx.memory.lost > TUNING.lost_steps:
                 self.failure = "chair lost while pushing"
                 return None
             action = hold_action(ctx)
             return action
         obs = ctx.obs
         top = cp.top_height(est.points)
-        if top < ctx.memory["chair_top0"] - TUNING.tipped_drop:
-            ctx.memory["tipped"] = True
-            self.failure = f"the chair tipped over while pushed (top at {top:.2f} m, {ctx.memory['chair_top0']:.2f} m at the start)"
+        if top < ctx.memory.chair_top0 - TUNING.tipped_drop:
+            ctx.memory.tipped = True
+            self.failure = f"the chair tipped over while pushed (top at {top:.2f} m, {ctx.memory.chair_top0:.2f} m at the start)"
             return None
-        chair_xy, target_xy = est.center, ctx.memory["target"]
+        chair_xy, target_xy = est.center, ctx.memory.target
         distance = float(np.linalg.norm(target_xy - chair_xy))
         if distance < TUNING.stop_dist:
             return None
@@ -395,26 +416,26 @@ class Release(SubTask):
 class Settle(SubTask):
     """Wait for the chair to stop; if it rests too far from the target and time remains, restart the approach."""
 
-    def __init__(self, restart_at: str = "Approach", max_wait: int = 25):
+    def __init__(self, restart_at: Optional[type] = None, max_wait: int = 25):
         super().__init__("Settle")
-        self.restart_at = restart_at
+        self.restart_at = restart_at or Approach  # the sub-task class the plan goes back to
         self.max_wait = max_wait
 
     def act(self, ctx):
         perceive(ctx)
-        chair = ctx.memory.get("chair")
+        chair = ctx.memory.chair
         if chair is None:
             return None
-        hist = ctx.memory.get("chair_hist", [])
+        hist = ctx.memory.chair_hist
         lag = TUNING.moving_lag
         moving = len(hist) > lag and np.linalg.norm(hist[-1][1] - hist[-1 - lag][1]) > TUNING.moving_distance
         if moving and self.steps < self.max_wait:
             return hold_action(ctx)
-        distance = float(np.linalg.norm(ctx.memory["target"] - chair.center))
-        retries = ctx.memory.get("retries", 0)
+        distance = float(np.linalg.norm(ctx.memory.target - chair.center))
+        retries = ctx.memory.retries
         time_left = ctx.step < LAST_PUSH_STEP - TUNING.retry_time_needed
-        if distance > TUNING.success_margin and retries < TUNING.max_retries and time_left and not ctx.memory.get("tipped"):
-            ctx.memory["retries"] = retries + 1
+        if distance > TUNING.success_margin and retries < TUNING.max_retries and time_left and not ctx.memory.tipped:
+            ctx.memory.retries = retries + 1
             ctx.goto(self.restart_at, f"chair rests {distance:.2f} m from the target")
             return hold_action(ctx)
         return None
@@ -428,5 +449,5 @@ class Hold(SubTask):
 
 
 def make_plan() -> Plan:
-    return Plan([Call(update_target, "FindTarget"), Approach(), Push(), Release(), Settle("Approach"), Hold("Hold")],
-                LAYOUT, idle_fingers=TUNING.fingers)
+    return Plan([Call(update_target, "FindTarget"), Approach(), Push(), Release(), Settle(restart_at=Approach), Hold("Hold")],
+                LAYOUT, idle_fingers=TUNING.fingers, memory=ChairMemory)

@@ -1,13 +1,15 @@
 """The HRM sub-task library: a plan is an ordered list of sub-tasks; the first unfinished one acts each step.
 
-Sub-tasks read the step's `Observation` and a shared `Memory` (estimates frozen by earlier sub-tasks), and
-return a full normalized action, or None once finished. `Plan.act` then moves on to the next sub-task in the
-same step, so a finished sub-task costs no idle step.
+Sub-tasks read the step's `Observation` and the plan's shared memory (estimates frozen by earlier sub-tasks: a
+dataclass of the plan's own, with named, documented fields, made afresh for every episode), and return a full
+normalized action, or None once finished. `Plan.act` then moves on to the next sub-task in the same step, so a
+finished sub-task costs no idle step. A sub-task names the one to continue at by reference (its class), and says
+why it gave up in `failure`: the plan keeps the first.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable, Optional
+from typing import Any, Callable, Optional, Union
 
 import numpy as np
 
@@ -21,7 +23,7 @@ from ..observation import Observation
 class Context:
     obs: Observation
     layout: ActionLayout
-    memory: dict
+    memory: Any  # the plan's memory dataclass
     step: int
     log: list = field(default_factory=list)  # the plan's log: kept for the whole episode
     plan: Optional["Plan"] = None
@@ -29,12 +31,13 @@ class Context:
     def zeros(self, fingers: float = 1.0) -> np.ndarray:
         return self.layout.zeros(fingers)
 
-    def goto(self, name: str, why: str = "") -> None:
-        """From the next step on, the plan continues at sub-task `name` (a transition: a retry goes back, a
-        give-up goes forward): the sub-tasks before it count as finished, it and those after start afresh."""
+    def goto(self, target: "SubTaskRef", why: str = "") -> None:
+        """From the next step on, the plan continues at `target` (a sub-task class of the plan, or its name: a
+        transition: a retry goes back, a give-up goes forward): the sub-tasks before it count as finished, it and
+        those after start afresh."""
         if self.plan is None:
             raise RuntimeError("goto needs a plan")
-        self.plan.request_goto(name)
+        name = self.plan.request_goto(target)
         if why:
             self.log.append(f"step {self.step}: -> {name} ({why})")
 
@@ -75,6 +78,9 @@ class SubTask:
         raise NotImplementedError
 
 
+SubTaskRef = Union[str, type, SubTask]
+
+
 class Call(SubTask):
     """Run a function once (perception, freezing an estimate); takes no env step."""
 
@@ -90,12 +96,14 @@ class Call(SubTask):
 class Plan:
     """Ordered sub-tasks; the first unfinished one acts. Records where it is and why it stopped."""
 
-    def __init__(self, subtasks: list[SubTask], layout: ActionLayout, idle_fingers: float = 1.0):
+    def __init__(self, subtasks: list[SubTask], layout: ActionLayout, idle_fingers: float = 1.0,
+                 memory: Callable[[], Any] = dict):
         names = [t.name for t in subtasks]
         if len(set(names)) != len(names):
             raise ValueError(f"sub-task names must be unique in a plan: {names}")
         self.subtasks, self.layout, self.idle_fingers = subtasks, layout, idle_fingers
-        self.memory: dict = {}
+        self.new_memory = memory  # the plan's memory type: a fresh one per episode
+        self.memory = memory()
         self.log: list[str] = []
         self.step_count = 0
         self.failure: Optional[str] = None
@@ -104,16 +112,27 @@ class Plan:
     def reset(self) -> None:
         for t in self.subtasks:
             t.reset()
-        self.memory.clear()
+        self.memory = self.new_memory()
         self.log.clear()
         self.step_count = 0
         self.failure = None
         self._pending_goto = None
 
-    def request_goto(self, name: str) -> None:
-        if name not in (t.name for t in self.subtasks):
-            raise ValueError(f"no sub-task {name!r} in this plan: {[t.name for t in self.subtasks]}")
-        self._pending_goto = name
+    def request_goto(self, target: SubTaskRef) -> str:
+        """Continue at `target` from the next step: a sub-task of the plan, its class (one of its kind in the
+        plan) or its name. Returns its name."""
+        if isinstance(target, SubTask):
+            matches = [t for t in self.subtasks if t is target]
+        elif isinstance(target, type):
+            matches = [t for t in self.subtasks if type(t) is target]
+        else:
+            matches = [t for t in self.subtasks if t.name == target]
+        if len(matches) != 1:
+            what = getattr(target, "__name__", target)
+            raise ValueError(f"{len(matches)} sub-tasks {what!r} in this plan (one is needed): "
+                             f"{[t.name for t in self.subtasks]}")
+        self._pending_goto = matches[0].name
+        return matches[0].name
 
     def _apply_goto(self) -> None:
         names = [t.name for t in self.subtasks]

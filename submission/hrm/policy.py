@@ -1,6 +1,8 @@
 """HRMPolicy: builds the task's plan and runs it on named observation views."""
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from spec2021 import action_layout, resolve, task_spec
@@ -36,4 +38,11 @@ class HRMPolicy:
 
     @property
     def status(self) -> dict:
-        return {"subtask": self.plan.current, "failure": self.plan.failure, "memory_keys": sorted(self.plan.memory)}
+        return {"subtask": self.plan.current, "failure": self.plan.failure, "memory_keys": memory_keys(self.plan.memory)}
+
+
+def memory_keys(memory) -> list[str]:
+    """What a plan's memory holds so far: a dict's keys, or a memory dataclass's fields that are set."""
+    if dataclasses.is_dataclass(memory):
+        return sorted(f.name for f in dataclasses.fields(memory) if getattr(memory, f.name) is not None)
+    return sorted(memory)
