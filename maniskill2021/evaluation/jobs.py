@@ -64,7 +64,7 @@ class EpisodeJobRunner:
             self._write_video(frames, env_id, split, level)
         if result.model_id:
             result.object_family = env.unwrapped.object_family()
-        if not result.success:
+        if not result.success and result.model_id:  # the env was reset in this episode: its pictures are this level's
             result.thumbnail = self._write_thumbnail(env, frames, env_id, split, level)
         return result.to_json()
 
