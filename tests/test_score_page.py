@@ -176,7 +176,9 @@ def test_thumbnail_is_the_cameras_side_by_side_shrunk_and_none_without_pictures(
     name = media.write_thumbnail(tmp_path, DOOR, "test", 2003, cams)
     assert name == "thumbnails/OpenCabinetDoor-v0_test_2003.png"
     image = np.asarray(Image.open(tmp_path / name))
-    assert image.shape == (80, 600, 3) and image[0, 0, 0] == 10 and image[0, -1, 0] == 30
+    assert image.shape == (160, 1200, 3) and image[0, 0, 0] == 10 and image[0, -1, 0] == 30  # three cameras, unshrunk
+    wide = [np.zeros((100, 1000, 3), np.uint8)] * 2
+    assert np.asarray(Image.open(tmp_path / media.write_thumbnail(tmp_path, DOOR, "test", 2005, wide))).shape == (50, 1000, 3)
     assert media.write_thumbnail(tmp_path, DOOR, "test", 2004, []) is None
     assert media.camera_strip([np.zeros((4, 5, 3), np.uint8), np.zeros((2, 5, 3), np.uint8)]).shape == (4, 10, 3)
     with pytest.raises(ValueError, match="no camera pictures"):

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-THUMBNAIL_MAX_WIDTH_PX = 720
+THUMBNAIL_MAX_WIDTH_PX = 1200  # three 400-pixel robot cameras side by side, unshrunk: a bucket is 20 pixels wide in them
 THUMBNAIL_DIR = "thumbnails"
 VIDEO_DIR = "videos"
 

@@ -239,7 +239,7 @@ th, td { border: 1px solid #bbb; padding: 3px 7px; text-align: left; vertical-al
 th { background: #eee; }
 td.why { white-space: pre-wrap; max-width: 36em; font-family: monospace; font-size: 12px; }
 img.plot { max-width: 100%; }
-img.thumb { max-width: 360px; display: block; }
+img.thumb { max-width: 600px; display: block; }
 """
 
 
