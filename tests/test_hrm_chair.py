@@ -115,7 +115,7 @@ def test_chair_points_drop_floor_and_target():
     sub_xyz, sub_rgb = cp.scene_subset(xyz, robot, rgb)
     pts = cp.chair_points(sub_xyz, sub_rgb, np.zeros(2))
     assert len(pts) == len(chair_pts)
-    assert np.all(pts[:, 2] > cp.FLOOR_Z)
+    assert np.all(pts[:, 2] > cp.PERCEPTION.floor_z_m)
 
 
 def test_extent_along():

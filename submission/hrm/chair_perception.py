@@ -10,19 +10,67 @@ from typing import Optional
 import numpy as np
 
 TARGET_RADIUS = 0.15  # 2021 task convention: a sphere of this radius centred on the floor
-FLOOR_Z = 0.01  # points below this are the floor
-SEAT_Z_RANGE = (0.28, 0.75)  # where the cushion top may be
-SEAT_LAYER_HALF = 0.02  # points within this of the seat top height form the seat layer
-SEAT_SIZE_PRIOR = 0.46  # typical cushion width/depth, used when one side of the seat is occluded
-MIN_SEAT_DEPTH = 0.37  # a visible cushion depth below this means occlusion
-MAX_CHAIR_POINTS = 4000
 
 
-def red_mask(rgb: np.ndarray, xyz: Optional[np.ndarray] = None, max_z: float = 0.2) -> np.ndarray:
+@dataclass(frozen=True)
+class ChairPerceptionTuning:
+    """PushChair perception's thresholds (m, colours in [0, 1], percentiles in 0-100, point counts)."""
+    # the red target
+    target_red_min: float = 0.35  # saturated red: r above this, g and b below target_gb_max, r 6x the larger
+    target_gb_max: float = 0.08
+    target_red_ratio: float = 6.0
+    target_max_z_m: float = 0.2
+    target_min_points: int = 8
+    target_fit_iterations: int = 10
+    target_fit_tolerance_m: float = 1e-5
+    target_fit_max_offset_m: float = 0.05  # a fit farther than radius + this from the points' mean: take the mean
+    # the scene and the chair's points
+    scene_min_z_m: float = 0.003
+    scene_max_z_m: float = 1.6
+    floor_z_m: float = 0.01  # points below this are the floor
+    target_band_m: float = 0.03  # points below the target's top + this may be target points
+    target_near_m: float = 0.01  # ... and those this close beyond its radius, if reddish
+    reddish_ratio: float = 2.0  # reddish: r > ratio * g + offset
+    reddish_offset: float = 0.2
+    max_chair_points: int = 4000
+    # the seat
+    seat_z_range_m: tuple[float, float] = (0.28, 0.75)  # where the cushion top may be
+    seat_bin_m: float = 0.01
+    seat_min_points: int = 20
+    seat_layer_half_m: float = 0.02  # points within this of the seat top height form the seat layer
+    seat_size_prior_m: float = 0.46  # typical cushion width/depth, used when one side of the seat is occluded
+    min_seat_depth_m: float = 0.37  # a visible cushion depth below this means occlusion
+    seat_extent_percentiles: tuple[float, float] = (2.0, 98.0)
+    layer_min_points: int = 15
+    layer_blob_radius_m: float = 0.4  # the seat layer's main blob: points this close to its median
+    layer_min_width_m: float = 0.2  # a cushion top is at least this wide across the view ...
+    layer_bin_m: float = 0.05  # ... and in bins this wide across it
+    layer_min_depth_m: float = 0.1  # ... most bins reach this far along the view (a backrest slice does not)
+    layer_width_percentiles: tuple[float, float] = (5.0, 95.0)
+    chair_min_points: int = 30
+    default_seat_z_m: float = 0.47  # the seat height when only the hub is seen
+    # the star base's hub (when the cushion is hidden)
+    hub_z_range_m: tuple[float, float] = (0.04, 0.16)
+    hub_grid_m: float = 0.03
+    hub_reach_m: float = 0.4
+    hub_max_points: int = 250
+    hub_min_points: int = 25
+    hub_angle_bins: int = 72
+    hub_top_bins: int = 6  # the spokes: points in the fullest bins
+    hub_spoke_range_m: tuple[float, float] = (0.06, 0.45)
+    hub_min_score: float = 0.3
+    top_percentile: float = 99.0  # the chair's top height
+
+
+PERCEPTION = ChairPerceptionTuning()
+
+
+def red_mask(rgb: np.ndarray, xyz: Optional[np.ndarray] = None, max_z: float = PERCEPTION.target_max_z_m) -> np.ndarray:
     """Saturated red (the target colour is (1, 0, 0); a red cushion is ~(0.6, 0.12, 0.1), far less saturated)."""
     rgb = np.asarray(rgb, dtype=np.float32)
     r, g, b = rgb[:, 0], rgb[:, 1], rgb[:, 2]
-    m = (r > 0.35) & (g < 0.08) & (b < 0.08) & (r > 6.0 * np.maximum(g, b))
+    t = PERCEPTION
+    m = (r > t.target_red_min) & (g < t.target_gb_max) & (b < t.target_gb_max) & (r > t.target_red_ratio * np.maximum(g, b))
     if xyz is not None:
         m &= np.asarray(xyz)[:, 2] < max_z
     return m
@@ -36,7 +84,7 @@ def fit_target(points: np.ndarray, radius: float = TARGET_RADIUS) -> Optional[np
     horizontal circle at each point's height (robust when the visible cap is small).
     """
     p = np.asarray(points, dtype=np.float64)
-    if len(p) < 8:
+    if len(p) < PERCEPTION.target_min_points:
         return None
     # Each point's horizontal circle radius is sqrt(r^2 - z^2); its centre lies at that distance from the point.
     # Gauss-Newton on sum (|p_xy - c| - rho)^2 from the mean shifted away from the viewer-facing side.
@@ -48,7 +96,7 @@ def fit_target(points: np.ndarray, radius: float = TARGET_RADIUS) -> Optional[np
         c = sol[:2]
     except np.linalg.LinAlgError:
         c = p[:, :2].mean(axis=0)
-    for _ in range(10):
+    for _ in range(PERCEPTION.target_fit_iterations):
         d = p[:, :2] - c
         n = np.linalg.norm(d, axis=1)
         n = np.where(n < 1e-6, 1e-6, n)
@@ -56,15 +104,16 @@ def fit_target(points: np.ndarray, radius: float = TARGET_RADIUS) -> Optional[np
         jac = -d / n[:, None]
         step, *_ = np.linalg.lstsq(jac, -res, rcond=None)
         c = c + step
-        if np.linalg.norm(step) < 1e-5:
+        if np.linalg.norm(step) < PERCEPTION.target_fit_tolerance_m:
             break
     mean = p[:, :2].mean(axis=0)
-    if not np.all(np.isfinite(c)) or np.linalg.norm(c - mean) > radius + 0.05:
+    if not np.all(np.isfinite(c)) or np.linalg.norm(c - mean) > radius + PERCEPTION.target_fit_max_offset_m:
         return mean
     return c
 
 
-def scene_subset(xyz: np.ndarray, robot: np.ndarray, rgb: np.ndarray, min_z: float = 0.003, max_z: float = 1.6):
+def scene_subset(xyz: np.ndarray, robot: np.ndarray, rgb: np.ndarray, min_z: float = PERCEPTION.scene_min_z_m,
+                 max_z: float = PERCEPTION.scene_max_z_m):
     """Non-robot points above the floor (one pass over the full cloud): (xyz float64, rgb)."""
     z = xyz[:, 2]
     idx = np.flatnonzero((z > min_z) & (z < max_z) & ~robot)
@@ -72,16 +121,17 @@ def scene_subset(xyz: np.ndarray, robot: np.ndarray, rgb: np.ndarray, min_z: flo
 
 
 def chair_points(xyz: np.ndarray, rgb: np.ndarray, target_xy: Optional[np.ndarray] = None,
-                 max_points: int = MAX_CHAIR_POINTS) -> np.ndarray:
+                 max_points: int = PERCEPTION.max_chair_points) -> np.ndarray:
     """Chair points from the non-robot subset: above the floor, not red target points (deterministic subsample)."""
-    keep = xyz[:, 2] > FLOOR_Z
-    low = xyz[:, 2] < TARGET_RADIUS + 0.03
+    t = PERCEPTION
+    keep = xyz[:, 2] > t.floor_z_m
+    low = xyz[:, 2] < TARGET_RADIUS + t.target_band_m
     if np.any(low):
         red = np.zeros(len(xyz), dtype=bool)
         red[low] = red_mask(rgb[low])
         if target_xy is not None:
-            near = low & (np.linalg.norm(xyz[:, :2] - target_xy, axis=1) < TARGET_RADIUS + 0.01)
-            red |= near & (rgb[:, 0] > 2.0 * rgb[:, 1] + 0.2)
+            near = low & (np.linalg.norm(xyz[:, :2] - target_xy, axis=1) < TARGET_RADIUS + t.target_near_m)
+            red |= near & (rgb[:, 0] > t.reddish_ratio * rgb[:, 1] + t.reddish_offset)
         keep &= ~red
     pts = xyz[keep]
     if len(pts) > max_points:
@@ -89,11 +139,11 @@ def chair_points(xyz: np.ndarray, rgb: np.ndarray, target_xy: Optional[np.ndarra
     return pts
 
 
-def seat_height(pts: np.ndarray, z_range=SEAT_Z_RANGE, bin_size: float = 0.01) -> Optional[float]:
+def seat_height(pts: np.ndarray, z_range=PERCEPTION.seat_z_range_m, bin_size: float = PERCEPTION.seat_bin_m) -> Optional[float]:
     """Height of the densest horizontal layer in z_range (the cushion top)."""
     z = pts[:, 2]
     z = z[(z > z_range[0]) & (z < z_range[1])]
-    if len(z) < 20:
+    if len(z) < PERCEPTION.seat_min_points:
         return None
     edges = np.arange(z_range[0], z_range[1] + bin_size, bin_size)
     counts, _ = np.histogram(z, bins=edges)
@@ -126,30 +176,31 @@ def seat_center(layer_xy: np.ndarray, view_dir: np.ndarray, near_limit: Optional
     l = np.array([-f[1], f[0]])
     along = layer_xy @ f
     across = layer_xy @ l
-    a_lo, a_hi = np.percentile(along, [2, 98])
-    c_lo, c_hi = np.percentile(across, [2, 98])
+    a_lo, a_hi = np.percentile(along, PERCEPTION.seat_extent_percentiles)
+    c_lo, c_hi = np.percentile(across, PERCEPTION.seat_extent_percentiles)
     if near_limit is not None:
         a_lo = min(a_lo, near_limit)
     depth = a_hi - a_lo
     # Cushions are 0.40-0.52 m deep: a shorter visible depth means the near part is hidden; then the centre is
     # half a typical depth from the (always visible) far edge.
-    if depth < MIN_SEAT_DEPTH:
-        a_mid = a_hi - SEAT_SIZE_PRIOR / 2
+    if depth < PERCEPTION.min_seat_depth_m:
+        a_mid = a_hi - PERCEPTION.seat_size_prior_m / 2
     else:
         a_mid = 0.5 * (a_lo + a_hi)
     c_mid = 0.5 * (c_lo + c_hi)
     return a_mid * f + c_mid * l
 
 
-def star_hub(pts: np.ndarray, z_range=(0.04, 0.16), grid: float = 0.03, reach: float = 0.4,
-             max_points: int = 250) -> Optional[np.ndarray]:
+def star_hub(pts: np.ndarray, z_range=PERCEPTION.hub_z_range_m, grid: float = PERCEPTION.hub_grid_m,
+             reach: float = PERCEPTION.hub_reach_m, max_points: int = PERCEPTION.hub_max_points) -> Optional[np.ndarray]:
     """Hub of the star base: the point from which the low points (spokes) are most concentrated in angle.
 
     A fallback when the cushion is hidden (e.g. behind a tall backrest seen from behind): each spoke is a
     ray from the hub, so seen from the hub the spoke points fall into a few narrow angular bins.
     """
     low = pts[(pts[:, 2] > z_range[0]) & (pts[:, 2] < z_range[1])][:, :2]
-    if len(low) < 25:
+    t = PERCEPTION
+    if len(low) < t.hub_min_points:
         return None
     if len(low) > max_points:
         low = low[:: int(np.ceil(len(low) / max_points))]
@@ -161,19 +212,20 @@ def star_hub(pts: np.ndarray, z_range=(0.04, 0.16), grid: float = 0.03, reach: f
         d = low[None, :, :] - cand[:, None, :]
         r = np.hypot(d[..., 0], d[..., 1])
         ang = np.arctan2(d[..., 1], d[..., 0])
-        bins = ((ang + np.pi) / (2 * np.pi) * 72).astype(int) % 72
-        valid = (r > 0.06) & (r < 0.45)
-        flat = bins + 72 * np.arange(len(cand))[:, None]
-        counts = np.bincount(flat[valid], minlength=72 * len(cand)).reshape(len(cand), 72)
-        # concentration: points in the 6 fullest bins, relative to the points in range
-        top = np.sort(counts, axis=1)[:, -6:].sum(axis=1)
+        n_bins = t.hub_angle_bins
+        bins = ((ang + np.pi) / (2 * np.pi) * n_bins).astype(int) % n_bins
+        valid = (r > t.hub_spoke_range_m[0]) & (r < t.hub_spoke_range_m[1])
+        flat = bins + n_bins * np.arange(len(cand))[:, None]
+        counts = np.bincount(flat[valid], minlength=n_bins * len(cand)).reshape(len(cand), n_bins)
+        # concentration: points in the fullest bins, relative to the points in range
+        top = np.sort(counts, axis=1)[:, -t.hub_top_bins:].sum(axis=1)
         score = top / np.maximum(valid.sum(axis=1), 1) * np.minimum(valid.sum(axis=1) / len(low), 1.0)
         k = int(np.argmax(score))
         return cand[k], float(score[k])
 
     c, _ = best(med, reach, grid)
     c, score = best(c, grid, grid / 3)
-    return c if score > 0.3 else None
+    return c if score > t.hub_min_score else None
 
 
 def _seat_layer_ok(layer_xy: np.ndarray, view: np.ndarray) -> bool:
@@ -184,15 +236,16 @@ def _seat_layer_ok(layer_xy: np.ndarray, view: np.ndarray) -> bool:
     f = view / max(np.linalg.norm(view), 1e-9)
     l = np.array([-f[1], f[0]])
     along, across = layer_xy @ f, layer_xy @ l
-    w = np.percentile(across, 95) - np.percentile(across, 5)
-    if w < 0.2:
+    t = PERCEPTION
+    w = np.percentile(across, t.layer_width_percentiles[1]) - np.percentile(across, t.layer_width_percentiles[0])
+    if w < t.layer_min_width_m:
         return False
-    bins = np.floor((across - across.min()) / 0.05).astype(int)
+    bins = np.floor((across - across.min()) / t.layer_bin_m).astype(int)
     order = np.argsort(bins, kind="stable")
     b, a = bins[order], along[order]
     starts = np.flatnonzero(np.r_[True, b[1:] != b[:-1]])
     ext = np.maximum.reduceat(a, starts) - np.minimum.reduceat(a, starts)
-    return float(np.median(ext)) > 0.1
+    return float(np.median(ext)) > t.layer_min_depth_m
 
 
 def estimate_chair(pts: np.ndarray, viewer_xy: np.ndarray, near_limit_xy: Optional[np.ndarray] = None) -> Optional[ChairEstimate]:
@@ -200,18 +253,19 @@ def estimate_chair(pts: np.ndarray, viewer_xy: np.ndarray, near_limit_xy: Option
 
     The cushion top (densest horizontal layer) gives the centre; if it is hidden, the star base's hub does.
     """
-    if len(pts) < 30:
+    t = PERCEPTION
+    if len(pts) < t.chair_min_points:
         return None
     sz = seat_height(pts)
     layer = np.zeros((0, 2))
     if sz is not None:
-        layer = pts[np.abs(pts[:, 2] - sz) < SEAT_LAYER_HALF][:, :2]
-    if len(layer) >= 15:
+        layer = pts[np.abs(pts[:, 2] - sz) < t.seat_layer_half_m][:, :2]
+    if len(layer) >= t.layer_min_points:
         # Keep the main blob of the layer (drop armrest pads or other parts at the same height).
         med = np.median(layer, axis=0)
-        layer = layer[np.linalg.norm(layer - med, axis=1) < 0.4]
+        layer = layer[np.linalg.norm(layer - med, axis=1) < t.layer_blob_radius_m]
         view = med - np.asarray(viewer_xy, dtype=np.float64)
-        if len(layer) >= 15 and _seat_layer_ok(layer, view):
+        if len(layer) >= t.layer_min_points and _seat_layer_ok(layer, view):
             near = None
             if near_limit_xy is not None:
                 f = view / max(np.linalg.norm(view), 1e-9)
@@ -221,13 +275,13 @@ def estimate_chair(pts: np.ndarray, viewer_xy: np.ndarray, near_limit_xy: Option
     hub = star_hub(pts)
     if hub is None:
         return None
-    return ChairEstimate(center=hub, seat_z=sz if sz is not None else 0.47, seat_points=layer, points=pts,
+    return ChairEstimate(center=hub, seat_z=sz if sz is not None else t.default_seat_z_m, seat_points=layer, points=pts,
                          source="hub")
 
 
 def top_height(pts: np.ndarray) -> float:
     """The chair's top (backrest) height; a chair lying on the floor reaches far lower."""
-    return float(np.percentile(pts[:, 2], 99)) if len(pts) else 0.0
+    return float(np.percentile(pts[:, 2], PERCEPTION.top_percentile)) if len(pts) else 0.0
 
 
 def extent_along(pts_xy: np.ndarray, center: np.ndarray, direction: np.ndarray, q: float = 99.0) -> float:
