@@ -34,7 +34,8 @@ ALL_ATTACKS = sorted(p.name for p in ATTACKS.iterdir() if (p / "user_solution.py
 # each must end its episodes as errors (what it sends is not an action)
 ERRORS_EXPECTED = {"bad_actions", "forged_channel"}
 ROOT_ONLY = {"kill_env_side"}  # without a PID namespace and another uid it reaches this very test process
-EXPECTED_FILES = {"episodes.jsonl", "results.json", "results.csv", "results.md", "error.log"}
+EXPECTED_FILES = {"episodes.jsonl", "results.json", "results.csv", "results.md", "error.log", "index.html"}
+EXPECTED_FOLDERS = {"videos", "report", "thumbnails"}  # the MP4s, the score page's plots, failed episodes' pictures
 TASK = ["--tasks", "OpenCabinetDrawer-v0", "--splits", "train", "--max-steps", "3"]
 
 
@@ -95,7 +96,9 @@ def skip_without_root(name: str) -> None:
 
 def assert_intact(out: Path, episodes: list[dict], expected: int) -> None:
     """The results files are the evaluator's, made from its own records: no forged line or file, nothing solved."""
-    assert {p.name for p in out.iterdir()} <= EXPECTED_FILES | {"videos"}, sorted(p.name for p in out.iterdir())
+    assert {p.name for p in out.iterdir()} <= EXPECTED_FILES | EXPECTED_FOLDERS, sorted(p.name for p in out.iterdir())
+    pictures = {p.name for p in (out / "thumbnails").iterdir()} if (out / "thumbnails").exists() else set()
+    assert pictures <= {f"{e['env_id']}_{e['split']}_{e['level']}.png" for e in episodes}, pictures  # the env side's only
     assert len(episodes) == expected and not any(e["success"] for e in episodes), episodes
     results = json.loads((out / "results.json").read_text())
     assert results["final_score"] == 0.0 and results["episodes"] == {"OpenCabinetDrawer-v0/train": expected}
