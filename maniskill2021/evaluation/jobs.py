@@ -62,10 +62,10 @@ class EpisodeJobRunner:
                              frames=frames, watch=watch)
         if frames:
             self._write_video(frames, env_id, split, level)
-        if result.model_id:
+        if result.model_id:  # the env was reset in this episode: its model and pictures are this level's
             result.object_family = env.unwrapped.object_family()
-        if not result.success and result.model_id:  # the env was reset in this episode: its pictures are this level's
-            result.thumbnail = self._write_thumbnail(env, frames, env_id, split, level)
+            if not result.success:
+                result.thumbnail = self._write_thumbnail(env, frames, env_id, split, level)
         return result.to_json()
 
     def drop(self) -> None:

@@ -344,8 +344,7 @@ def _pieces(link: _Link, options: Options, colour_key) -> tuple[list, list, list
             # a proxy that only collides is named as a handle too, so that contact reports say what was touched
             target.append(Piece(name, vertices, faces, colour))
             continue
-        faces = geom.faces if geom.faces is not None else convex_hull(geom.vertices)[1]
-        vertices = geom.vertices if geom.faces is not None else convex_hull(geom.vertices)[0]
+        vertices, faces = (geom.vertices, geom.faces) if geom.faces is not None else convex_hull(geom.vertices)
         grip, rest = split_mesh(vertices, faces, handle_boxes) if handle_boxes else (faces[:0], faces)
         for part, part_faces in (("handle", grip), (stem, rest)):
             if len(part_faces):
@@ -395,6 +394,7 @@ def articulation_spec(name: str, bodies: list[Body], geoms: list[Geom], options:
     def turned(piece: Piece) -> Piece:
         return Piece(piece.name, piece.vertices @ turn.T, piece.faces, piece.color)
 
+    by_name = {b.name: b for b in bodies}
     link_specs, joint_specs, target_names = [], [], {link.name for link, _ in targets}
     info = {"target_links": [], "other_links": [], "yaw": yaw}
     for link, pieces, visual_only, collision_only, centre in built:
@@ -405,8 +405,7 @@ def articulation_spec(name: str, bodies: list[Body], geoms: list[Geom], options:
         if link.joint is None:
             continue
         upper = link.joint.upper if link.joint.type == "revolute" else min(link.joint.upper, _slide_travel(link, options))
-        parent = link_of({b.name: b for b in bodies}, next(b.parent for b in bodies if b.name == link.name),
-                         options.frozen_joints)
+        parent = link_of(by_name, by_name[link.name].parent, options.frozen_joints)
         joint_specs.append(JointSpec(link.joint.name, link.joint.type, parent, link.name,
                                      tuple(float(v) for v in turn @ link.joint.axis), link.joint.lower, upper))
         entry = {"link": link.name, "joint": link.joint.name, "type": link.joint.type,

@@ -18,7 +18,7 @@ from mani_skill.utils.structs.types import DefaultMaterialsConfig, SceneConfig, 
 
 from spec2021 import ENV_STEP_HZ, AgentLayout, task_masks
 
-from ..objects import SOURCES, ObjectModel, get_model, split_model_ids
+from ..objects import SOURCES, ObjectModel, get_model, object_family, split_model_ids
 from ..robots import DEFAULT_ARM_DYNAMICS, agent_class
 from ..robots.agents import BODY_GROUND_IGNORE_BIT
 from . import geometry as geo
@@ -286,8 +286,6 @@ class BaseEnv2021(BaseEnv):
 
     def object_family(self) -> str | None:
         """The loaded model's family for the score sheets (objects.object_family); None before the first reset."""
-        from ..objects import object_family
-
         return object_family(self._model.model_id, self._model.info) if self._model is not None else None
 
     def last_camera_images(self) -> list[np.ndarray]:

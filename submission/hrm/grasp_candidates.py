@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-UP = np.array([0.0, 0.0, 1.0])
+from .cabinet_perception import UP, lateral_axis
 
 MIN_STANDOFF_M = 0.008  # handle points this far in front of the face or more are graspable
 FINGER_ROOM_M = 0.018  # a part standing off this far leaves the finger pads room behind it: all such rank alike
@@ -42,12 +42,6 @@ class GraspCandidate:
         angle = np.arctan2(self.opening_axis[2], np.linalg.norm(self.opening_axis[:2])) % np.pi
         return (tuple(np.round((self.center - self.origin) / KEY_CELL_M).astype(int)),
                 int(angle // (np.pi / KEY_ANGLE_BINS)) % KEY_ANGLE_BINS)
-
-
-def face_axes(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(lateral, up) in-plane axes of a vertical face with horizontal normal."""
-    lateral = np.cross(UP, normal)
-    return lateral / max(np.linalg.norm(lateral), 1e-9), UP.copy()
 
 
 def split_parts(uv: np.ndarray, cell: float = PART_CELL_M) -> list[np.ndarray]:
@@ -93,7 +87,7 @@ def grasp_candidates(handle_pts: np.ndarray, normal: np.ndarray, face: float | N
     pts = np.asarray(handle_pts, dtype=np.float64)
     if len(pts) == 0:
         return []
-    lateral, up = face_axes(normal)
+    lateral, up = lateral_axis(normal), UP
     depth = pts @ normal
     standing = pts[depth > face + MIN_STANDOFF_M] if face is not None else pts
     if len(standing) < MIN_PART_POINTS:
