@@ -37,7 +37,6 @@ from .tasks import (
                      env_ids,
                      leaderboard_order,
                      register_task,
-                     resolve,
                      task_masks,
                      task_name,
                      task_spec,
@@ -48,5 +47,5 @@ __all__ = ["ARM_JOINT_SPEED", "ARM_JOINTS", "ARM_SIDES", "BASE_LINEAR_SPEED", "B
            "DUAL_ARM_AGENT", "FINGER_CLOSE", "FINGER_OPEN", "FINGER_TARGET_RANGE", "FINGERS_PER_ARM", "HEIGHT_SPEED",
            "ENV_STEP_HZ", "MAX_EPISODE_STEPS", "SINGLE_ARM_ACTION", "SINGLE_ARM_AGENT", "ActionLayout", "AgentLayout",
            "TaskSpec", "ColourMarker", "TASKS", "CABINET_MASKS", "MOBILE_MASKS", "ROBOT_MASK",
-           "UNMASKED", "action_layout", "agent_layout", "colour_marker", "env_ids", "leaderboard_order", "register_task", "resolve",
+           "UNMASKED", "action_layout", "agent_layout", "colour_marker", "env_ids", "leaderboard_order", "register_task",
            "task_masks", "task_name", "task_spec", "unregister_task"]

@@ -1,16 +1,17 @@
-"""The task registry: every per-task fact of the kit, in one entry per task.
+"""The task registry: the 2021 facts of each task, one entry per task, and the names every layer keys on.
 
-Every other per-task table (the env ids registered with gymnasium, the env classes, the object categories, the
-HRM plans, the leaderboard columns, the learned policies' target frames, the default task lists of the tools)
-is derived from `TASKS`. Adding a task is one `TaskSpec` here (or `register_task` from an extension) plus the
-modules it names: its env class, its object generator and, if it has one, its HRM plan.
+Every per-task table of the kit (the env ids registered with gymnasium, the leaderboard columns, the learned
+policies' target frames, the default task lists of the tools, the tests' parametrization) is derived from
+`TASKS`. This layer names nothing above it: the layers that implement a task register themselves under its
+name (the env class with `maniskill2021.tasks.task_env`, the object generator of its category with
+`maniskill2021.objects.generators.register_category`, the HRM plan with `submission.hrm.plan_for_task`; see
+spec2021.plugins for how each layer finds its modules). Adding a task is one `TaskSpec` here (or
+`register_task` from an extension) plus those three modules.
 
-Entries name code by "module:attribute" strings, resolved only when used, so that this module imports no
-simulator (a shipped entry imports it) and one broken module cannot break the other tasks.
+Pure Python and numpy: a shipped entry imports it without the simulator.
 """
 from __future__ import annotations
 
-import importlib
 import re
 from dataclasses import dataclass
 
@@ -45,9 +46,7 @@ class TaskSpec:
     arms: int  # 1: single-arm mobile Panda, 2: dual-arm
     masks: tuple[str, ...]  # the 2021 segmentation channels of the point cloud, in order
     object_category: str  # the object generator's / PartNet-Mobility loader's category
-    env_class: str  # "module:Class" of the ManiSkill3 env (simulator side)
     column: str  # the leaderboard's column name
-    hrm_plan: str | None = None  # "module:function" returning a fresh HRM Plan; None: no HRM for the task
     # The points the learned policies centre their target frame on, in order of preference: mask names,
     # colour-marker names of the sampler, or UNMASKED.
     target_points: tuple[str, ...] = (UNMASKED,)
@@ -78,16 +77,11 @@ def unregister_task(name: str) -> None:
 
 
 for _spec in (
-    TaskSpec("OpenCabinetDoor", 1, CABINET_MASKS, "cabinet_door", "maniskill2021.tasks.cabinet:OpenCabinetDoorEnv",
-             "OpenDoor", "submission.hrm.cabinet:make_door_plan", ("handle", "target_link")),
-    TaskSpec("OpenCabinetDrawer", 1, CABINET_MASKS, "cabinet_drawer",
-             "maniskill2021.tasks.cabinet:OpenCabinetDrawerEnv", "OpenDrawer", "submission.hrm.cabinet:make_drawer_plan",
-             ("handle", "target_link")),
-    TaskSpec("PushChair", 2, MOBILE_MASKS, "chair", "maniskill2021.tasks.push_chair:PushChairEnv", "PushChair",
-             "submission.hrm.chair:make_plan", (UNMASKED,),
+    TaskSpec("OpenCabinetDoor", 1, CABINET_MASKS, "cabinet_door", "OpenDoor", ("handle", "target_link")),
+    TaskSpec("OpenCabinetDrawer", 1, CABINET_MASKS, "cabinet_drawer", "OpenDrawer", ("handle", "target_link")),
+    TaskSpec("PushChair", 2, MOBILE_MASKS, "chair", "PushChair", (UNMASKED,),
              (ColourMarker("red_target", (0.6, -1.0, -1.0), (2.0, 0.25, 0.25)),)),
-    TaskSpec("MoveBucket", 2, MOBILE_MASKS, "bucket", "maniskill2021.tasks.move_bucket:MoveBucketEnv", "MoveBucket",
-             "submission.hrm.bucket:make_plan", ("cyan_ball", UNMASKED),
+    TaskSpec("MoveBucket", 2, MOBILE_MASKS, "bucket", "MoveBucket", ("cyan_ball", UNMASKED),
              (ColourMarker("cyan_ball", (-1.0, 0.6, 0.6), (0.35, 2.0, 2.0)),)),
 ):
     register_task(_spec)
@@ -136,12 +130,3 @@ def colour_marker(task: str, name: str) -> ColourMarker:
         if marker.name == name:
             return marker
     raise ValueError(f"{task_spec(task).name} has no colour marker {name!r}")
-
-
-def resolve(reference: str):
-    """'package.module:attribute' -> the attribute, with an error that names the reference when it fails."""
-    module_name, _, attribute = reference.partition(":")
-    try:
-        return getattr(importlib.import_module(module_name), attribute)
-    except (ImportError, AttributeError) as err:
-        raise ImportError(f"{reference} is not available: {err}") from err

@@ -1,60 +1,53 @@
 """The 2021 entry point. `UserPolicy(env_name)` sets `obs_mode`, `act(obs)` returns float32 (13|22,) in [-1, 1].
 
-Which policy runs is read from `config.json` beside this file (per task: "hrm" or "ensemble"), or given
-with `UserPolicy(env_name, policy=...)`. An unknown or unavailable choice fails at construction. Inside an
-episode a bad observation or an internal error never crashes the evaluation: the policy logs one warning per
-episode and returns the safe action (no base or arm motion, fingers as last commanded, so a grasp is kept).
+Which policy runs is read from `config.json` beside this file (per task: "hrm", "ensemble", or any name of
+the policy registry, submission/policies.py; a task it does not list runs its HRM), or given with
+`UserPolicy(env_name, policy=...)`. An unknown or unavailable choice fails at construction. Inside an episode a
+bad observation or an internal error never crashes the evaluation: the policy logs one warning per episode and
+returns the safe action (no base or arm motion, fingers as last commanded, so a grasp is kept).
 """
 from __future__ import annotations
 
 import json
 import logging
 from pathlib import Path
-from typing import Callable, Optional
+from typing import Optional
 
 import numpy as np
 
 from spec2021 import action_layout, task_name
 
+from .policies import policy_kind, policy_names
+
 CONFIG_PATH = Path(__file__).with_name("config.json")
 log = logging.getLogger("submission")
-
-
-def _make_hrm(env_name: str):
-    from .hrm import HRMPolicy
-
-    return HRMPolicy(env_name)
-
-
-def _learned(kinds: Optional[tuple[str, ...]]) -> Callable:
-    """The ensemble of the manifest's members for the task, or only its members of the given kinds."""
-    def build(env_name: str):
-        try:
-            from .learned import EnsemblePolicy
-        except ImportError as err:
-            raise RuntimeError("the learned ensemble is not available in this build (submission.learned has no "
-                               "EnsemblePolicy); choose policy='hrm'") from err
-        return EnsemblePolicy(env_name, kinds=kinds)
-    return build
-
-
-# "il" / "dt" run one kind of the ensemble's members alone (the ablation rows of the paper's Table 1).
-POLICY_BUILDERS: dict[str, Callable] = {"hrm": _make_hrm, "ensemble": _learned(None),
-                                        "il": _learned(("il",)), "dt": _learned(("dt",))}
+DEFAULT_POLICY = "hrm"  # what a task the config does not list runs
 
 
 def available_policies() -> list[str]:
-    return sorted(POLICY_BUILDERS)
+    return policy_names()
 
 
 def configured_policy(task: str, config_path: Path = CONFIG_PATH) -> str:
+    """The config's choice for the task; a task it does not list runs its HRM (a task without an HRM plan must
+    be listed)."""
     try:
-        config = json.loads(Path(config_path).read_text())
-        return config["policies"][task]
+        choices = json.loads(Path(config_path).read_text())["policies"]
+        if not isinstance(choices, dict):
+            raise TypeError("'policies' is not an object")
     except FileNotFoundError as err:
         raise RuntimeError(f"policy config {config_path} is missing") from err
     except (json.JSONDecodeError, KeyError, TypeError) as err:
-        raise RuntimeError(f"policy config {config_path} has no valid entry for {task}: {err}") from err
+        raise RuntimeError(f"policy config {config_path} has no valid 'policies' table: {err}") from err
+    if task in choices:
+        if not isinstance(choices[task], str):
+            raise RuntimeError(f"policy config {config_path}: the entry for {task} is not a policy name: {choices[task]!r}")
+        return choices[task]
+    from .hrm import find_plan_factory
+
+    if find_plan_factory(task) is None:
+        raise RuntimeError(f"policy config {config_path} has no entry for {task}, and {task} has no HRM plan to default to")
+    return DEFAULT_POLICY
 
 
 class UserPolicy:
@@ -65,9 +58,7 @@ class UserPolicy:
         self.task = task_name(env_name)
         self.layout = action_layout(self.task)
         self.policy_name = policy if policy is not None else configured_policy(self.task, config_path)
-        if self.policy_name not in POLICY_BUILDERS:
-            raise ValueError(f"unknown policy {self.policy_name!r} for {self.task}; choose one of {available_policies()}")
-        self.impl = POLICY_BUILDERS[self.policy_name](env_name)
+        self.impl = policy_kind(self.policy_name).build(env_name)  # an unknown name: ValueError listing the known
         self._fingers = self.layout.zeros(1.0)[self.layout.finger_dims]
         self._warned = False
         self.fallbacks = 0

@@ -145,7 +145,7 @@ def test_shipped_weights_act_as_recorded_for_every_task():
     observations, the actions recorded when the weights were shipped (weights/probe_actions.json)."""
     from spec2021 import TASKS
     from submission.learned.checkpoints import WEIGHTS_DIR, read_manifest
-    from submission.learned.probe import POLICIES, PROBE_FILE, probe_actions
+    from submission.learned.probe import PROBE_FILE, probe_actions, probed_policies
 
     members = read_manifest(WEIGHTS_DIR)["members"]
     sizes = [(WEIGHTS_DIR / m["file"]).stat().st_size for m in members]
@@ -153,7 +153,7 @@ def test_shipped_weights_act_as_recorded_for_every_task():
     recorded = json.loads((WEIGHTS_DIR / PROBE_FILE).read_text())
     for task in TASKS:
         assert {m["kind"] for m in members if m["task"] == task and m.get("enabled", True)} == {"il", "dt"}, task
-        for name, kinds in POLICIES.items():
+        for name, kinds in probed_policies().items():
             actions = np.array(probe_actions(task, kinds))
             assert np.all(np.abs(actions) <= 1)
             np.testing.assert_allclose(actions, recorded[task][name], atol=1e-5,

@@ -1,18 +1,15 @@
-"""The task registry is the one list of tasks: a task added to it (here a toy copy of the drawer task under a new
-name) is an env, has objects, an HRM plan, a policy input layout and a leaderboard column, with no other edit."""
-import gymnasium as gym
+"""The task registry is the one list of tasks: its entries' facts, its refusals, and the layers that register
+their implementations under a task's name (a whole fifth task through those hooks: test_toy_task.py)."""
 import numpy as np
 import pytest
 
 import maniskill2021
-from maniskill2021.evaluation.report import leaderboard_columns, summarize
-from maniskill2021.tasks import env_class
+from maniskill2021.tasks import env_class, task_env
 from maniskill2021.tasks.cabinet import OpenCabinetDrawerEnv
 from spec2021 import (
     CABINET_MASKS,
     TASKS,
     TaskSpec,
-    action_layout,
     colour_marker,
     env_ids,
     leaderboard_order,
@@ -20,19 +17,15 @@ from spec2021 import (
     task_spec,
     unregister_task,
 )
-from submission.user_policy import UserPolicy
+from submission.hrm import find_plan_factory, plan_for_task
+from submission.hrm.cabinet import make_drawer_plan
 
 TOY = "ToyDrawer"
 
 
-class ToyDrawerEnv(OpenCabinetDrawerEnv):
-    TASK = TOY
-
-
 @pytest.fixture
 def toy_task():
-    spec = register_task(TaskSpec(TOY, 1, CABINET_MASKS, "cabinet_drawer", f"{__name__}:ToyDrawerEnv", "ToyColumn",
-                                  "submission.hrm.cabinet:make_drawer_plan", ("handle", "target_link")))
+    spec = register_task(TaskSpec(TOY, 1, CABINET_MASKS, "cabinet_drawer", "ToyColumn", ("handle", "target_link")))
     try:
         yield spec
     finally:
@@ -55,31 +48,26 @@ def test_registry_refuses_duplicates_and_bad_layouts(toy_task):
     with pytest.raises(ValueError, match="already registered"):
         register_task(toy_task)
     with pytest.raises(ValueError, match="arms"):
-        register_task(TaskSpec("ThreeArms", 3, CABINET_MASKS, "cabinet_drawer", "x:y", "X"))
+        register_task(TaskSpec("ThreeArms", 3, CABINET_MASKS, "cabinet_drawer", "X"))
     with pytest.raises(ValueError, match="last mask"):
-        register_task(TaskSpec("NoRobotMask", 1, ("handle",), "cabinet_drawer", "x:y", "X"))
+        register_task(TaskSpec("NoRobotMask", 1, ("handle",), "cabinet_drawer", "X"))
 
 
-@pytest.mark.slow
-def test_a_registered_task_runs_end_to_end(toy_task):
-    env_id = toy_task.env_id
-    assert env_id in env_ids() and env_class(TOY) is ToyDrawerEnv
-    maniskill2021.register_gym_ids()
-    env = gym.make(env_id, obs_mode="pointcloud")
-    try:
-        policy = UserPolicy(env_id, policy="hrm")
-        policy.reset()
-        obs, _ = env.reset(seed=3)
-        assert obs["pointcloud"]["seg"].shape[1] == len(CABINET_MASKS)
-        for _ in range(3):
-            action = policy.act(obs)
-            assert action.shape == (action_layout(env_id).dim,) and np.all(np.isfinite(action))
-            obs, *_ = env.step(action)
-    finally:
-        env.close()
-    episodes = [{"env_id": env_id, "split": "train", "level": 1000, "success": True, "steps": 3}]
-    columns = dict(leaderboard_columns(summarize(episodes)))
-    assert columns["ToyColumn Train"] == 1.0
+def test_layers_register_their_implementations_under_the_task(toy_task):
+    with pytest.raises(LookupError, match="no env class is registered for ToyDrawer"):
+        env_class(TOY)
+    assert find_plan_factory(TOY) is None
+
+    @task_env
+    class ToyDrawerEnv(OpenCabinetDrawerEnv):
+        TASK = TOY
+
+    plan_for_task(TOY)(make_drawer_plan)
+    assert env_class(TOY) is ToyDrawerEnv and find_plan_factory(TOY) is make_drawer_plan
+    with pytest.raises(ValueError, match="already has the env class"):
+        task_env(type("Other", (OpenCabinetDrawerEnv,), {"TASK": TOY}))
+    with pytest.raises(ValueError, match="unknown task 'NoSuchTask'"):
+        task_env(type("Stray", (OpenCabinetDrawerEnv,), {"TASK": "NoSuchTask"}))
 
 
 def test_an_unregistered_task_is_gone(toy_task):

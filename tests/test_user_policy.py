@@ -8,6 +8,7 @@ import pytest
 import submission.user_policy as up
 from spec2021 import TASKS, action_layout, env_ids
 from submission import UserPolicy
+from submission.policies import PolicyKind, register_policy, unregister_policy
 
 
 class ScriptedImpl:
@@ -30,9 +31,10 @@ class ScriptedImpl:
 
 
 @pytest.fixture
-def scripted(monkeypatch):
-    monkeypatch.setitem(up.POLICY_BUILDERS, "scripted", ScriptedImpl)
-    return "scripted"
+def scripted():
+    register_policy(PolicyKind("scripted", ScriptedImpl))
+    yield "scripted"
+    unregister_policy("scripted")
 
 
 @pytest.mark.parametrize("env_name", list(env_ids()))
@@ -49,8 +51,13 @@ def test_config_file_selects_the_policy(tmp_path, scripted):
     cfg = tmp_path / "config.json"
     cfg.write_text(json.dumps({"policies": {"PushChair": "scripted"}}))
     assert UserPolicy("PushChair-v0", config_path=cfg).policy_name == "scripted"
-    with pytest.raises(RuntimeError, match="no valid entry for MoveBucket"):
-        UserPolicy("MoveBucket-v0", config_path=cfg)
+    assert UserPolicy("MoveBucket-v0", config_path=cfg).policy_name == "hrm"  # not listed: its HRM
+    cfg.write_text(json.dumps({"policies": {"PushChair": 3}}))
+    with pytest.raises(RuntimeError, match="not a policy name"):
+        UserPolicy("PushChair-v0", config_path=cfg)
+    cfg.write_text(json.dumps({"policies": ["hrm"]}))
+    with pytest.raises(RuntimeError, match="no valid 'policies' table"):
+        UserPolicy("PushChair-v0", config_path=cfg)
     with pytest.raises(RuntimeError, match="missing"):
         UserPolicy("MoveBucket-v0", config_path=tmp_path / "nope.json")
 

@@ -6,7 +6,7 @@ train: 1000..1000+N-1, test: 2000..2000+N-1 (a level is the reset seed; it picks
 placement), takes the success rate per split, and the final score = the mean of the 8 rates.
 
     python tools/local_eval.py --policy user_solution --episodes 20 --out results/eval_hrm
-    python tools/local_eval.py --policy hrm --tasks PushChair-v0 --splits test --episodes 5 --workers 2
+    python tools/local_eval.py --policy hrm --tasks ENV_ID --splits test --episodes 5 --workers 2
     python tools/local_eval.py --solution-dir /path/to/other_entry --out results/other    # any 2021 user_solution.py
 
 Episodes run in worker processes watched by this one (maniskill2021/evaluation/supervisor.py). Each worker is an
@@ -30,7 +30,7 @@ import time
 from dataclasses import asdict
 from pathlib import Path
 
-from maniskill2021.evaluation import POLICY_KINDS, levels_for, summarize
+from maniskill2021.evaluation import levels_for, policy_choices, summarize
 from maniskill2021.evaluation.levels import LEVEL_SETS
 from maniskill2021.evaluation.report import entry_output_markdown, markdown_table, numpy_names_markdown, problems_markdown, problems_text, text_table
 from maniskill2021.evaluation.supervisor import add_entry_arguments, add_limit_arguments, entry_python_from_args, limits_from_args, run_jobs
@@ -159,7 +159,7 @@ def run_backend(args, todo: list, config: dict, limits, record) -> None:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--policy", default="user_solution", choices=POLICY_KINDS)
+    p.add_argument("--policy", default="user_solution", choices=policy_choices())
     p.add_argument("--solution-dir", type=Path, default=None, help="folder with a 2021-style user_solution.py")
     p.add_argument("--tasks", nargs="+", default=ALL_TASKS, choices=ALL_TASKS)
     p.add_argument("--splits", nargs="+", default=ALL_SPLITS, choices=ALL_SPLITS)

@@ -3,7 +3,7 @@
 member that starts from it. Writes the checkpoint and its manifest entry (with the member's settings, typed, so
 it can be retrained from the entry alone), loss curves and a resumable training state under --run-dir.
 
-    python tools/train_policy.py --recipe weights/recipes/OpenCabinetDoor-v0.json --member door_joint_il_s0.pt \
+    python tools/train_policy.py --recipe weights/recipes/ENV_ID.json --member door_axsq_il_s0.pt \
         --run-dir runs/door_joint_il_s0 --resume
 (--data defaults to the samples of the recipe's demo sets.)
 Ablations override settings and write elsewhere:
@@ -193,18 +193,6 @@ def settings_of(member: dict, overrides: list[str]) -> MemberSettings:
     return settings
 
 
-def build_il(data, settings: MemberSettings, env_id: str):
-    from spec2021 import agent_layout
-    from submission.learned.chunked import ChunkConfig, ChunkILNet
-
-    cfg = ChunkConfig(env_name=env_id, agent_dim=agent_layout(env_id).dim, n_masks=data.samples.arrays["seg"].shape[-1],
-                      n_arms=agent_layout(env_id).n_arms, n_frames=data.frames.shape[1], frame_set=settings.frame_set,
-                      chunk=settings.chunk, arm_space=settings.arm_space, twist_frame=settings.twist_frame,
-                      point_widths=tuple(settings.point_widths), feature=settings.feature, hand_radius=settings.hand_radius,
-                      use_rgb=settings.use_rgb)
-    return cfg, ChunkILNet(cfg)
-
-
 def load_init_member(member: dict, env_id: str, out_dir: Path, name: str):
     from submission.learned.checkpoints import MANIFEST, load_member, members_for
 
@@ -233,7 +221,8 @@ def train(recipe_path: Path, name: str, data_paths: list[Path], out_dir: Path, r
     """Train (or continue) one member; returns its manifest entry, or None when stopped by `stop_after` seconds
     before the last iteration (its state is in run_dir; call again with resume=True)."""
     from submission.learned.checkpoints import save_member
-    from submission.learned.chunked import ChunkDTConfig, ChunkDTNet, chunk_loss
+    from submission.learned.chunked import chunk_loss
+    from submission.learned.kinds import TrainingStart, member_kind
 
     recipe = json.loads(Path(recipe_path).read_text())
     member = member_from_recipe(recipe, name)
@@ -246,33 +235,30 @@ def train(recipe_path: Path, name: str, data_paths: list[Path], out_dir: Path, r
         raise SystemExit(f"{data_paths} hold {samples.env_id} samples; the recipe is for {env_id}")
     from submission.learned.action_codec import PlanSpace
 
-    kind = member["kind"]
-    il = None
-    if kind == "dt":  # the DT predicts what its IL member predicts: the data follow the IL's config
-        il = load_init_member(member, env_id, out_dir, name)
-        for key in ("chunk", "arm_space", "twist_frame", "frame_set", "feature", "hand_radius", "use_rgb"):
-            setattr(settings, key, getattr(il.cfg, key))
-        settings.point_widths = list(il.cfg.point_widths)
+    kind_name = member["kind"]
+    try:
+        kind = member_kind(kind_name)
+    except LookupError as err:
+        raise SystemExit(str(err)) from None
+    if kind.new is None:
+        raise SystemExit(f"member kind {kind_name!r} cannot be trained here (it registers no `new`)")
+    init = None
+    if kind.needs_init:  # e.g. the DT predicts what its IL member predicts: the data follow that member's config
+        init = load_init_member(member, env_id, out_dir, name)
+        for key in kind.inherited_settings:
+            value = getattr(init.cfg, key)
+            setattr(settings, key, list(value) if isinstance(value, tuple) else value)
     plan = PlanSpace(env_id, settings.arm_space, settings.twist_frame)
     data = prepare_chunk_data(samples, plan, settings.chunk, settings.frame_set, settings.finger_switch_weight)
     train_idx, val_idx = split_episodes(samples.arrays["episode"], settings.val_fraction, settings.seed)
     val_idx = np.random.RandomState(settings.seed + 1).permutation(val_idx)[: settings.val_rows]
     device = device_of(device_name)
-    if kind == "il":
-        cfg, net = build_il(data, settings, env_id)
-        targets = torch.from_numpy(data.targets[train_idx][data.valid[train_idx]])
-        net.set_statistics(torch.from_numpy(samples.arrays["agent"][train_idx]), targets)
-        config = cfg.to_dict()
-    elif kind == "dt":
-        cfg = ChunkDTConfig(il=il.cfg, context=settings.context, heads=settings.heads, layers=settings.layers)
-        net = ChunkDTNet(cfg, il)
-        config = cfg.to_dict()
-    else:
-        raise SystemExit(f"unknown member kind {kind!r}")
+    config, net = kind.new(TrainingStart(env_id, data, settings, train_idx, init))
     net = net.to(device)
     opt = torch.optim.AdamW(net.parameters(), lr=settings.lr, weight_decay=settings.weight_decay)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, settings.iters)
-    head = net if kind == "il" else net.il
+    head = kind.loss_head(net)
+    sequence = kind.sequence(settings)
     channels = layout_channels(env_id, tuple(settings.layout_jitter_keep)) if settings.layout_jitter > 0 else None
     handle = handle_channel(env_id) if settings.handle_squash > 0 else None
     slide = slide_channels(env_id) if settings.object_slide > 0 else None
@@ -280,8 +266,8 @@ def train(recipe_path: Path, name: str, data_paths: list[Path], out_dir: Path, r
         raise SystemExit(f"handle_squash_lengths must be [shortest, longest] > 0 metres, not {settings.handle_squash_lengths}")
 
     def loss_of(idx: np.ndarray, subsample: bool):
-        # IL rows (B,); DT windows (B, context) of consecutive rows: one batch path for both
-        rows = idx if kind == "il" else row_windows(samples.arrays["episode"], samples.arrays["t"], idx, settings.context)
+        # single rows (B,), or windows (B, sequence) of consecutive rows (the DT): one batch path for both
+        rows = idx if sequence is None else row_windows(samples.arrays["episode"], samples.arrays["t"], idx, sequence)
         xs, ys = data.batch(rows.reshape(-1))
         if subsample:
             xs = subsample_points(xs[:5], settings.train_points, rng) + xs[5:]
@@ -304,7 +290,7 @@ def train(recipe_path: Path, name: str, data_paths: list[Path], out_dir: Path, r
     def val_loss():
         if not len(val_idx):
             return None
-        step = 64 if kind == "il" else 8
+        step = kind.val_batch
         total = sum(float(loss_of(val_idx[s:s + step], False)) * len(val_idx[s:s + step]) for s in range(0, len(val_idx), step))
         return total / len(val_idx)
 
@@ -318,14 +304,14 @@ def train(recipe_path: Path, name: str, data_paths: list[Path], out_dir: Path, r
         draw = row_probabilities(leads_to_switch(data.fingers[train_idx], data.valid[train_idx]), settings.grasp_oversample)
         history, best, best_state, finished = fit_resumable(
             net, opt, sched, lambda: loss_of(rng.choice(train_idx, settings.batch, p=draw), True), val_loss, settings.iters,
-            settings.eval_every, run_dir / "training_state.pt", resume, rng, f"train {kind} {name}", stop_after=stop_after)
+            settings.eval_every, run_dir / "training_state.pt", resume, rng, f"train {kind_name} {name}", stop_after=stop_after)
         if not finished:
             return None
     net.load_state_dict(best_state)
-    save_curve(history, run_dir / "loss.png", f"{kind} {env_id} ({name})")
+    save_curve(history, run_dir / "loss.png", f"{kind_name} {env_id} ({name})")
     write_history(history, run_dir / "history.jsonl")
     file = save_as or name
-    entry = save_member(net.cpu(), kind, config, env_id, out_dir, file, {
+    entry = save_member(net.cpu(), kind_name, config, env_id, out_dir, file, {
         "val_loss": best, "init_from": member.get("init"), "demo_arm_dynamics": samples.arm_dynamics,
         "recipe": {"path": project_relative(recipe_path), "member": name, "sha256": recipe_digest(recipe, name)},
         "overrides": list(overrides), "code": code_version(),

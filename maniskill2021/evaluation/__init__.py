@@ -2,9 +2,9 @@
 from .episodes import EpisodeResult, run_episode
 from .jobs import EpisodeJobRunner
 from .levels import SPLIT_LEVEL_BASE, levels_for
-from .policies import POLICY_KINDS, load_policy
+from .policies import load_policy, policy_choices
 from .report import summarize
 from .supervisor import EpisodeSupervisor, Limits
 
-__all__ = ["EpisodeResult", "run_episode", "EpisodeJobRunner", "SPLIT_LEVEL_BASE", "levels_for", "POLICY_KINDS",
+__all__ = ["EpisodeResult", "run_episode", "EpisodeJobRunner", "SPLIT_LEVEL_BASE", "levels_for", "policy_choices",
            "load_policy", "summarize", "EpisodeSupervisor", "Limits"]

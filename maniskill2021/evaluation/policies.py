@@ -9,7 +9,7 @@ from spec2021 import action_layout
 
 from .entries import import_entry
 
-POLICY_KINDS = ("user_solution", "hrm", "ensemble", "il", "dt", "random")
+EVALUATOR_POLICIES = ("user_solution", "random")  # the evaluator's own; the kit's come from its policy registry
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -33,12 +33,19 @@ def import_user_solution(solution_dir: Path):
     return import_entry(solution_dir)
 
 
+def policy_choices() -> tuple[str, ...]:
+    """What `--policy` accepts: an entry folder's UserPolicy, random actions, or a policy of the kit's registry
+    (submission/policies.py) run through the kit's own entry."""
+    from submission.policies import policy_names
+
+    return EVALUATOR_POLICIES + tuple(policy_names())
+
+
 def load_policy(kind: str, env_name: str, solution_dir: Path | None = None):
-    if kind not in POLICY_KINDS:
-        raise ValueError(f"unknown policy {kind!r}; choose one of {list(POLICY_KINDS)}")
     if kind == "random":
         return RandomPolicy(env_name)
     if kind == "user_solution":
         return import_user_solution(solution_dir or REPO_ROOT)(env_name)
-    # through the kit's own entry: an entry with its own `submission` imported earlier must not answer for the kit
+    # through the kit's own entry (an unknown name is its ValueError listing the registry): an entry with its own
+    # `submission` imported earlier must not answer for the kit
     return import_entry(REPO_ROOT)(env_name, policy=kind)

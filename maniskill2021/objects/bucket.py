@@ -12,6 +12,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from . import sampling as S
+from .generators import Generator, ObjectCategory, register_category
 from .mesh_utils import beam, box, box_corners, cylinder, hull_piece
 from .urdf import JointSpec, LinkSpec, ModelSpec
 
@@ -177,3 +178,7 @@ def build(model_id: str, params: dict) -> tuple[ModelSpec, dict]:
         "bbox": {"min": [round(float(v), 4) for v in low], "max": [round(float(v), 4) for v in high]},
     }
     return spec, info
+
+
+register_category(ObjectCategory("bucket", 4, {1: Generator("bucket", "bucket", TRAIN_VARIATIONS, HELD_OUT_VARIATIONS, (), sample_params,
+                                                          build)}, "partnet_mobility_bucket"))

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import sampling as S
+from .generators import Generator, ObjectCategory, register_category
 from .handles import HANDLE_COLOR, handle_center, handle_extent, handle_pieces, recess_cutout
 from .mesh_utils import Piece, box, cylinder
 from .urdf import JointSpec, LinkSpec, ModelSpec
@@ -545,3 +546,17 @@ def build(category: str, model_id: str, params: dict) -> tuple[ModelSpec, dict]:
             "other_links": others,
             "bbox": {"min": [round(float(v), 4) for v in low], "max": [round(float(v), 4) for v in high]}}
     return spec, info
+
+
+def _generator(config: CategoryConfig, prefix: str) -> Generator:
+    return Generator(
+        config.category, prefix, config.train_variations, config.held_out_variations, config.held_out_handle_styles,
+        lambda rng, variation, split, index: sample_params(config.category, rng, variation, split, index, config.generation),
+        lambda model_id, params: build(config.category, model_id, params))
+
+
+register_category(ObjectCategory("cabinet_door", 1, {1: _generator(DOOR_CONFIG, "door"), 2: _generator(DOOR_CONFIG_2, "door2")},
+                                 "partnet_mobility_cabinet"))
+register_category(ObjectCategory("cabinet_drawer", 2, {1: _generator(DRAWER_CONFIG, "drawer"),
+                                                       2: _generator(DRAWER_CONFIG_2, "drawer2")},
+                                 "partnet_mobility_cabinet"))

@@ -16,6 +16,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from . import sampling as S
+from .generators import Generator, ObjectCategory, register_category
 from .mesh_utils import beam, box_centered, cylinder, hull_piece
 from .urdf import JointSpec, LinkSpec, ModelSpec
 
@@ -236,3 +237,8 @@ def build(model_id: str, params: dict) -> tuple[ModelSpec, dict]:
         "bbox": {"min": [round(float(v), 4) for v in low], "max": [round(float(v), 4) for v in high]},
     }
     return spec, info
+
+
+register_category(ObjectCategory("chair", 3, {1: Generator("chair", "chair", TRAIN_VARIATIONS, HELD_OUT_VARIATIONS, (), sample_params,
+                                                          build)}, "partnet_mobility_chair",
+                                 partnet_scale=0.8))  # the 2021 challenge scaled every chair by 0.8

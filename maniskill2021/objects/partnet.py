@@ -15,20 +15,21 @@ import os
 from functools import lru_cache
 from pathlib import Path
 
+from .generators import object_category
+
 PARTNET_SPLITS = ("train",)
 LAYOUT_SOURCES = ("partnet", "devset")
 DEVSET_ENV = "MS2021_DEVSET_DIR"
-# The 2021 challenge scaled every chair by this factor; the meta json of the other categories has a scale.
-CHAIR_SCALE = 0.8
-DOWNLOAD_GROUP = {"cabinet_door": "partnet_mobility_cabinet", "cabinet_drawer": "partnet_mobility_cabinet",
-                  "chair": "partnet_mobility_chair", "bucket": "partnet_mobility_bucket"}
 # Preference order: convex-decomposed collisions load fastest and collide most faithfully.
 URDF_CANDIDATES = ("mobility_cvx.urdf", "mobility_fixed.urdf", "mobility.urdf")
 DATASET_SUBDIR = Path("partnet_mobility") / "dataset"
 
 
 def download_command(category: str) -> str:
-    return f"python -m mani_skill.utils.download_asset {DOWNLOAD_GROUP[category]}"
+    group = object_category(category).download_group
+    if group is None:
+        return f"(category {category!r} has no PartNet-Mobility models to download)"
+    return f"python -m mani_skill.utils.download_asset {group}"
 
 
 def mani_skill_assets_dir() -> Path:
@@ -119,6 +120,7 @@ def model_entry(category: str, split: str, model_id: str, source: str = "partnet
         ids = list(infos)
         raise ValueError(f"unknown {source} model id {model_id!r} for {category}; valid ids: {', '.join(ids)}")
     info = dict(infos[model_id])
-    scale = CHAIR_SCALE if category == "chair" else float(info.get("scale", 1.0))
+    fixed_scale = object_category(category).partnet_scale
+    scale = float(info.get("scale", 1.0)) if fixed_scale is None else fixed_scale
     info.setdefault("scale", scale)  # chair entries carry none; consumers can then always read info["scale"]
     return find_urdf(category, model_id, source), scale, info

@@ -18,30 +18,23 @@ import json
 import os
 import shutil
 import tempfile
-from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
 from spec2021 import TASKS, task_name, task_spec
 
-from . import bucket, cabinet, chair
+from .generators import Generator, object_category
 from .urdf import URDF_NAME, ModelSpec, model_files, write_files
 
 SPLITS = ("train", "test")
 SPLIT_SIZES = {"train": 30, "test": 12}
 SPLITS_VERSIONS = (1, 2)
 DEFAULT_SPLITS_VERSION = 1
-# Which generator generation each splits version draws a category from.
-GENERATIONS = {1: {"cabinet_door": 1, "cabinet_drawer": 1, "chair": 1, "bucket": 1},
-               2: {"cabinet_door": 2, "cabinet_drawer": 2, "chair": 1, "bucket": 1}}
 # Bump when a generator's output changes for the same params, so stale cache entries get rebuilt.
 GENERATOR_VERSION = 2
 BASE_SEED = 2021
-# Fixed codes rather than hash(): Python salts string hashes per process.
-CATEGORY_SEED = {"cabinet_door": 1, "cabinet_drawer": 2, "chair": 3, "bucket": 4}
 SPLIT_SEED = {"train": 0, "test": 1}
 META_NAME = "meta.json"
 
@@ -53,43 +46,22 @@ def check_version(version) -> int:
     return int(version)
 
 
+# MS2021_SPLITS_DIR reads and writes the splits files in another folder, e.g. an extension's tasks tried out
+# without touching the committed files.
+SPLITS_DIR_ENV = "MS2021_SPLITS_DIR"
+
+
 def splits_path(version=None) -> Path:
-    return Path(__file__).with_name(f"splits_v{check_version(version)}.json")
-
-
-@dataclass(frozen=True)
-class Generator:
-    category: str
-    prefix: str
-    train_variations: tuple
-    held_out_variations: tuple
-    held_out_handle_styles: tuple
-    sample: Callable[[np.random.Generator, str, str, int], dict]
-    build: Callable[[str, dict], tuple[ModelSpec, dict]]
-
-
-def _cabinet_generator(config: cabinet.CategoryConfig, prefix: str) -> Generator:
-    return Generator(
-        config.category, prefix, config.train_variations, config.held_out_variations, config.held_out_handle_styles,
-        lambda rng, variation, split, index: cabinet.sample_params(config.category, rng, variation, split, index,
-                                                                   config.generation),
-        lambda model_id, params: cabinet.build(config.category, model_id, params))
-
-
-GENERATORS = {  # (category, generation) -> its generator
-    ("cabinet_door", 1): _cabinet_generator(cabinet.DOOR_CONFIG, "door"),
-    ("cabinet_drawer", 1): _cabinet_generator(cabinet.DRAWER_CONFIG, "drawer"),
-    ("cabinet_door", 2): _cabinet_generator(cabinet.DOOR_CONFIG_2, "door2"),
-    ("cabinet_drawer", 2): _cabinet_generator(cabinet.DRAWER_CONFIG_2, "drawer2"),
-    ("chair", 1): Generator("chair", "chair", chair.TRAIN_VARIATIONS, chair.HELD_OUT_VARIATIONS, (),
-                            chair.sample_params, chair.build),
-    ("bucket", 1): Generator("bucket", "bucket", bucket.TRAIN_VARIATIONS, bucket.HELD_OUT_VARIATIONS, (),
-                             bucket.sample_params, bucket.build),
-}
+    folder = Path(os.environ.get(SPLITS_DIR_ENV) or Path(__file__).parent)
+    return folder / f"splits_v{check_version(version)}.json"
 
 
 def generator_of(category: str, version=None) -> Generator:
-    return GENERATORS[(category, GENERATIONS[check_version(version)][category])]
+    return object_category(category).generator(check_version(version))
+
+
+def generation_of(category: str, version=None) -> int:
+    return object_category(category).generation(check_version(version))
 
 
 # ------------------------------------------------------------------------------------------ names & checks
@@ -120,12 +92,12 @@ def variation_schedule(generator: Generator, split: str) -> tuple:
 
 
 def sample_record(category: str, split: str, index: int, version=None) -> dict:
-    generation = GENERATIONS[check_version(version)][category]
+    generation = generation_of(category, version)
     generator = generator_of(category, version)
     schedule = variation_schedule(generator, split)
     variation = schedule[index % len(schedule)]
     # The first generation's seeds stay as they were, so its records are reproduced exactly.
-    seed = [BASE_SEED, CATEGORY_SEED[category], SPLIT_SEED[split], index] + ([generation] if generation > 1 else [])
+    seed = [BASE_SEED, object_category(category).seed_code, SPLIT_SEED[split], index] + ([generation] if generation > 1 else [])
     params = generator.sample(np.random.default_rng(seed), variation, split, index)
     return {"model_id": model_id_for(category, split, index, version), "variation": variation, "params": params}
 
@@ -382,7 +354,7 @@ def generate_model(category: str, record: dict, cache_dir: Path, force: bool = F
 
 
 def info_path(cache_dir: Path, category: str, split: str, version=None) -> Path:
-    generation = GENERATIONS[check_version(version)][category]
+    generation = generation_of(category, version)
     suffix = f"_g{generation}" if generation > 1 else ""
     return Path(cache_dir) / category / f"info_{category}_{split}{suffix}.json"
 

@@ -1,9 +1,15 @@
-"""The ManiSkill3 envs of the registered tasks (spec2021.TASKS), each also registered as `ms3/<Task>-v<N>`."""
+"""The ManiSkill3 envs of the registered tasks (spec2021.TASKS), each also registered as `ms3/<Task>-v<N>`.
+
+An env module declares its class for a task with `@task_env` (the class's `TASK` names the registry entry);
+`env_class` imports this package's modules on its first miss (spec2021.plugins), so a new task's env is one
+new module here, or any module of an extension that is imported before the env is made.
+"""
 from __future__ import annotations
 
 from mani_skill.utils.registration import register_env
 
-from spec2021 import MAX_EPISODE_STEPS, TASKS, TaskSpec, resolve, task_spec
+from spec2021 import MAX_EPISODE_STEPS, TASKS, TaskSpec, task_spec
+from spec2021.plugins import failure_note, import_package_modules
 
 
 def raw_env_id(spec: TaskSpec) -> str:
@@ -14,18 +20,36 @@ def raw_env_id(spec: TaskSpec) -> str:
 _classes: dict[str, type] = {}
 
 
+def task_env(cls: type) -> type:
+    """Class decorator: `cls` is the ManiSkill3 env of the registered task `cls.TASK`."""
+    spec = task_spec(getattr(cls, "TASK", ""))  # an unregistered name is a ValueError listing the registered ones
+    known = _classes.get(spec.name)
+    if known is not None and known is not cls:
+        raise ValueError(f"{spec.name} already has the env class {known.__module__}.{known.__qualname__}")
+    register_env(raw_env_id(spec), max_episode_steps=MAX_EPISODE_STEPS)(cls)
+    _classes[spec.name] = cls
+    return cls
+
+
 def env_class(task: str) -> type:
-    """The task's ManiSkill3 env class (spec2021 TaskSpec.env_class), imported and registered on first use."""
+    """The task's ManiSkill3 env class, found among the modules that registered one."""
     spec = task_spec(task)
+    failures = {} if spec.name in _classes else import_package_modules(__name__)
     if spec.name not in _classes:
-        cls = resolve(spec.env_class)
-        if getattr(cls, "TASK", None) != spec.name:
-            raise TypeError(f"{spec.env_class} declares TASK={getattr(cls, 'TASK', None)!r}, not {spec.name!r}")
-        register_env(raw_env_id(spec), max_episode_steps=MAX_EPISODE_STEPS)(cls)
-        _classes[spec.name] = cls
+        raise LookupError(f"no env class is registered for {spec.name} (decorate it with "
+                          f"maniskill2021.tasks.task_env){failure_note(failures)}")
     return _classes[spec.name]
 
 
-TASK_CLASSES = {name: env_class(name) for name in TASKS}
+def task_classes() -> dict[str, type]:
+    """{task name: env class} of every registered task."""
+    return {name: env_class(name) for name in TASKS}
 
-__all__ = ["TASK_CLASSES", "env_class", "raw_env_id"]
+
+def __getattr__(name: str):
+    if name == "TASK_CLASSES":  # computed on use: a module-level table would import the env modules mid-import
+        return task_classes()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+__all__ = ["TASK_CLASSES", "env_class", "raw_env_id", "task_classes", "task_env"]

@@ -16,7 +16,7 @@ from mani_skill.sensors.camera import CameraConfig
 from mani_skill.utils import sapien_utils
 from mani_skill.utils.structs.types import DefaultMaterialsConfig, SceneConfig, SimConfig
 
-from spec2021 import ENV_STEP_HZ, AgentLayout, task_masks
+from spec2021 import ENV_STEP_HZ, agent_layout, task_masks
 
 from ..objects import SOURCES, ObjectModel, get_model, object_family, split_model_ids
 from ..robots import DEFAULT_ARM_DYNAMICS, agent_class
@@ -110,8 +110,7 @@ def unflatten_like(template: dict, flat: torch.Tensor, start: int = 0) -> tuple[
 
 
 class BaseEnv2021(BaseEnv):
-    TASK: str = ""
-    N_ARMS: int = 1
+    TASK: str = ""  # the registry entry (spec2021.TASKS) this env implements: its arms, masks, objects
     CAMERA_MOUNT_HEIGHT = 1.5
     ROBOT_START_HEIGHT = 0.0001
     SOLVER_ITERATIONS = 25
@@ -132,7 +131,7 @@ class BaseEnv2021(BaseEnv):
             raise ValueError(f"no models for {self.TASK} split={split!r} objects={objects!r}")
         self.obs_mode_2021 = obs_mode
         self.mask_names = task_masks(self.TASK)
-        self.agent_layout = AgentLayout(self.N_ARMS)
+        self.agent_layout = agent_layout(self.TASK)
         self._model: ObjectModel | None = None
         self._loaded_model_id: str | None = None
         self._level_rng = np.random.RandomState(0)
@@ -140,7 +139,7 @@ class BaseEnv2021(BaseEnv):
         self.level: int | None = None
         # CUDA rendering where there is a CUDA device, else SAPIEN's CPU device (lavapipe), without a warning
         kwargs.setdefault("render_backend", "gpu" if torch.cuda.is_available() else "cpu")
-        super().__init__(*args, robot_uids=agent_class(self.N_ARMS, simplified_robot_visuals, arm_dynamics),
+        super().__init__(*args, robot_uids=agent_class(self.agent_layout.n_arms, simplified_robot_visuals, arm_dynamics),
                          obs_mode=MS3_OBS_MODE[obs_mode], reward_mode=reward_mode, sim_backend="physx_cpu", **kwargs)
 
     # ---- configuration -------------------------------------------------------------------------

@@ -1,4 +1,4 @@
-"""OpenCabinetDoor-v0 and OpenCabinetDrawer-v0 (docs/spec_2021.md §5.2).
+"""The OpenCabinetDoor and OpenCabinetDrawer tasks (docs/spec_2021.md §5.2).
 
 Open the target door / drawer of a fixed cabinet to 90% of its joint range and leave it still.
 """
@@ -13,6 +13,7 @@ from mani_skill.utils import sapien_utils
 
 from ..objects import ObjectModel
 from . import geometry as geo
+from . import task_env
 from .base import BaseEnv2021, StaticTracker, load_articulation
 
 CABINET_FRICTION = 1.0
@@ -38,7 +39,6 @@ ABOVE_LATERAL = 0.25  # m: a front counts as above the target when its handle is
 
 
 class OpenCabinetEnv(BaseEnv2021):
-    N_ARMS = 1
     JOINT_TYPE = "revolute"
     OBJECT_FRICTION = CABINET_FRICTION
     DENSE_REWARD_SCALE = 10.0
@@ -243,6 +243,7 @@ _DRAWER_TARGET = """\
 """
 
 
+@task_env
 class OpenCabinetDoorEnv(OpenCabinetEnv):
     __doc__ = """
     **Task Description:**
@@ -255,6 +256,7 @@ class OpenCabinetDoorEnv(OpenCabinetEnv):
     JOINT_TYPE = "revolute"
 
 
+@task_env
 class OpenCabinetDrawerEnv(OpenCabinetEnv):
     __doc__ = """
     **Task Description:**

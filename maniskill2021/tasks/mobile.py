@@ -15,7 +15,6 @@ OBJECT_SAMPLE_POINTS = 512
 
 
 class FreeObjectEnv(BaseEnv2021):
-    N_ARMS = 2
     MAX_DOF = 0
 
     def _third_person_pose(self):

@@ -1,4 +1,4 @@
-"""MoveBucket-v0 (docs/spec_2021.md §5.4).
+"""The MoveBucket task (docs/spec_2021.md §5.4).
 
 Lift a bucket with a ball in it onto the platform at the origin, upright and still.
 """
@@ -12,6 +12,7 @@ import torch
 
 from ..objects import ObjectModel
 from . import geometry as geo
+from . import task_env
 from .base import tilt_angle
 from .mobile import FreeObjectEnv
 
@@ -28,6 +29,7 @@ SETTLE_SIM_STEPS = 25
 SUCCESS_TILT = 0.1 * math.pi
 
 
+@task_env
 class MoveBucketEnv(FreeObjectEnv):
     """
     **Task Description:**

@@ -1,4 +1,4 @@
-"""PushChair-v0 (docs/spec_2021.md §5.3).
+"""The PushChair task (docs/spec_2021.md §5.3).
 
 Push a swivel chair onto the red target at the origin and leave it standing still.
 """
@@ -12,6 +12,7 @@ import torch
 
 from ..objects import ObjectModel
 from . import geometry as geo
+from . import task_env
 from .base import tilt_angle
 from .mobile import FreeObjectEnv
 
@@ -32,6 +33,7 @@ def _has_shape(link, *name_parts: str) -> bool:
     return any(any(p in s.name for p in name_parts) for s in geo.render_shapes(link.entity))
 
 
+@task_env
 class PushChairEnv(FreeObjectEnv):
     """
     **Task Description:**

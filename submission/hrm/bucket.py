@@ -1,4 +1,4 @@
-"""HRM plan for MoveBucket-v0: squeeze the bucket between the two hands, lift it, carry it onto the platform.
+"""HRM plan for MoveBucket: squeeze the bucket between the two hands, lift it, carry it onto the platform.
 
 Strategy (all estimates from the observation):
 1. Perceive (step 0): bucket centre / rim height / lateral half width from the tall non-robot cluster, the ball
@@ -31,6 +31,7 @@ from .bucket_perception import (
 )
 from .core import Call, Plan, SubTask
 from .motion import joint_servo, lift_servo, rot_2d, world_base_action, wrap_angle
+from .registry import plan_for_task
 
 LAYOUT = DUAL_ARM_ACTION
 
@@ -395,6 +396,7 @@ class Idle(BucketStep):
         return "not a success after the release: " + ("; ".join(why) if why else "unknown (bucket not static?)")
 
 
+@plan_for_task("MoveBucket")
 def make_plan() -> Plan:
     subtasks = [
         Call(perceive, "Perceive"),

@@ -28,6 +28,7 @@ from . import cabinet_perception as cp
 from . import grasp_candidates as gc
 from .core import Context, Plan, SubTask
 from .motion import arm_servo, base_servo, hand_rotation_error, lift_servo, rot_2d, rot_z, signed_angle
+from .registry import plan_for_task
 
 SIDE = "right"
 
@@ -769,10 +770,12 @@ def grasp_steps(then: Optional[Callable[[Context], None]] = None, reaim: Callabl
             HookBehindLip(tuning), Close(tuning)]
 
 
+@plan_for_task("OpenCabinetDrawer")
 def make_drawer_plan() -> Plan:
     return Plan(grasp_steps() + [PullDrawer(), HoldStill()], SINGLE_ARM_ACTION, idle_fingers=-1.0, memory=CabinetMemory)
 
 
+@plan_for_task("OpenCabinetDoor")
 def make_door_plan() -> Plan:
     return Plan(grasp_steps(estimate_door_geometry, reaim_at_door_handle) + [SwingDoor(), SweepLeaf(), HoldStill()],
                 SINGLE_ARM_ACTION, idle_fingers=-1.0, memory=CabinetMemory)

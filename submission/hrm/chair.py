@@ -1,4 +1,4 @@
-"""HRM plan for PushChair-v0: push a swivel chair onto the red target and leave it at rest.
+"""HRM plan for PushChair: push a swivel chair onto the red target and leave it at rest.
 
 Strategy (all estimates from the observation):
 - target: least-squares fit of the red sphere (known radius, centred on the floor) to the red points; kept and
@@ -26,6 +26,7 @@ from spec2021 import DUAL_ARM_ACTION, ENV_STEP_HZ, MAX_EPISODE_STEPS
 from . import chair_perception as cp
 from .core import Call, Context, Plan, SubTask
 from .motion import cartesian_arm_action, ego_base_action, lift_servo, unit_2d, world_base_action, wrap_angle
+from .registry import plan_for_task
 
 LAYOUT = DUAL_ARM_ACTION
 
@@ -448,6 +449,7 @@ class Hold(SubTask):
         return hold_action(ctx)
 
 
+@plan_for_task("PushChair")
 def make_plan() -> Plan:
     return Plan([Call(update_target, "FindTarget"), Approach(), Push(), Release(), Settle(restart_at=Approach), Hold("Hold")],
                 LAYOUT, idle_fingers=TUNING.fingers, memory=ChairMemory)

@@ -5,21 +5,11 @@ import dataclasses
 
 import numpy as np
 
-from spec2021 import action_layout, resolve, task_spec
+from spec2021 import action_layout, task_spec
 
 from ..observation import Observation
-
-
-def load_plan_factory(task: str):
-    """The task's HRM plan factory (spec2021 TaskSpec.hrm_plan), imported on first use so that one broken plan
-    cannot break the other tasks."""
-    spec = task_spec(task)
-    if spec.hrm_plan is None:
-        raise RuntimeError(f"{spec.name} has no HRM plan")
-    try:
-        return resolve(spec.hrm_plan)
-    except ImportError as err:
-        raise RuntimeError(f"the HRM plan for {spec.name} is not available: {err}") from err
+from ..policies import PolicyKind, register_policy
+from .registry import load_plan_factory
 
 
 class HRMPolicy:
@@ -46,3 +36,6 @@ def memory_keys(memory) -> list[str]:
     if dataclasses.is_dataclass(memory):
         return sorted(f.name for f in dataclasses.fields(memory) if getattr(memory, f.name) is not None)
     return sorted(memory)
+
+
+register_policy(PolicyKind("hrm", HRMPolicy, "the heuristic rule-based controller: one sub-task plan per task"))

@@ -19,7 +19,6 @@ from spec2021 import task_name
 # MS2021_WEIGHTS points the learned policies at another weights folder (its own manifest.json) without copying
 WEIGHTS_DIR = Path(os.environ.get("MS2021_WEIGHTS") or Path(__file__).resolve().parents[2] / "weights")
 MANIFEST = "manifest.json"
-KINDS = ("il", "dt")
 
 
 class WeightsError(RuntimeError):
@@ -66,15 +65,13 @@ def write_entry(weights_dir: Path, entry: dict) -> None:
 
 
 def build_network(kind: str, config: dict):
-    """The chunk member (chunked.py) of a manifest entry's kind and config."""
-    from .chunked import ChunkConfig, ChunkDTConfig, ChunkDTNet, ChunkILNet
+    """The untrained network of a manifest entry's kind (kinds.py) and config."""
+    from .kinds import member_kind
 
-    if kind not in KINDS:
-        raise WeightsError(f"unknown member kind {kind!r}; expected one of {KINDS}")
-    if config.get("arch") != "chunk":
-        raise WeightsError("not a chunk member: the single-step networks of the first recipe are retired (git history "
-                           "has them); retrain with tools/train_policy.py")
-    return ChunkILNet(ChunkConfig.from_dict(config)) if kind == "il" else ChunkDTNet(ChunkDTConfig.from_dict(config))
+    try:
+        return member_kind(kind).build(config)
+    except LookupError as err:
+        raise WeightsError(str(err)) from None
 
 
 def load_member(entry: dict, task: str, weights_dir: Path = WEIGHTS_DIR):

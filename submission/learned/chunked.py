@@ -17,10 +17,12 @@ from dataclasses import asdict, dataclass
 import torch
 from torch import nn
 
-from spec2021 import AgentLayout
+from spec2021 import AgentLayout, agent_layout
 
 from .action_codec import PlanSpace
+from .checkpoints import WeightsError
 from .frames import HAND_FRAME_SETS
+from .kinds import MemberKind, TrainingStart, register_member_kind
 
 
 @dataclass
@@ -243,3 +245,51 @@ def chunk_loss(net: ChunkILNet, raw: torch.Tensor, targets: torch.Tensor, finger
     bce = nn.functional.binary_cross_entropy_with_logits(raw[..., c:], fingers, reduction="none")
     bce = ((bce * finger_weights).mean(-1) * v).sum() / v.sum().clamp(min=1.0)
     return l1 + finger_loss_weight * bce
+
+
+# ------------------------------------------------------------------------------------------ the two member kinds
+
+
+def _checked(config: dict) -> dict:
+    if config.get("arch") != "chunk":
+        raise WeightsError("not a chunk member: the single-step networks of the first recipe are retired (git history "
+                           "has them); retrain with tools/train_policy.py")
+    return config
+
+
+def _new_il(start: TrainingStart) -> tuple[dict, ChunkILNet]:
+    data, settings, env_id = start.data, start.settings, start.env_id
+    layout = agent_layout(env_id)
+    cfg = ChunkConfig(env_name=env_id, agent_dim=layout.dim, n_masks=data.samples.arrays["seg"].shape[-1],
+                      n_arms=layout.n_arms, n_frames=data.frames.shape[1], frame_set=settings.frame_set,
+                      chunk=settings.chunk, arm_space=settings.arm_space, twist_frame=settings.twist_frame,
+                      point_widths=tuple(settings.point_widths), feature=settings.feature, hand_radius=settings.hand_radius,
+                      use_rgb=settings.use_rgb)
+    net = ChunkILNet(cfg)
+    rows = start.train_idx
+    net.set_statistics(torch.from_numpy(data.samples.arrays["agent"][rows]),
+                       torch.from_numpy(data.targets[rows][data.valid[rows]]))
+    return cfg.to_dict(), net
+
+
+def _new_dt(start: TrainingStart) -> tuple[dict, ChunkDTNet]:
+    settings = start.settings
+    cfg = ChunkDTConfig(il=start.init.cfg, context=settings.context, heads=settings.heads, layers=settings.layers)
+    return cfg.to_dict(), ChunkDTNet(cfg, start.init)
+
+
+def _dt_act(net: ChunkDTNet, batch: list, history) -> torch.Tensor:
+    # one new feature row per step; the window's older rows are kept, not recomputed
+    history.append(net.il.frame_features(*batch)[0])
+    return net.from_features(torch.stack(list(history))[None])[0, -1]
+
+
+register_member_kind(MemberKind(
+    "il", build=lambda config: ChunkILNet(ChunkConfig.from_dict(_checked(config))), act=lambda net, batch, _: net(*batch)[0],
+    new=_new_il))
+register_member_kind(MemberKind(
+    "dt", build=lambda config: ChunkDTNet(ChunkDTConfig.from_dict(_checked(config))), act=_dt_act,
+    history=lambda config: config["context"], chunk_config=lambda net: net.cfg.il, new=_new_dt, needs_init=True,
+    inherited_settings=("chunk", "arm_space", "twist_frame", "frame_set", "feature", "hand_radius", "use_rgb",
+                        "point_widths"),
+    sequence=lambda settings: settings.context, loss_head=lambda net: net.il, val_batch=8))

@@ -19,9 +19,11 @@ import torch
 from spec2021 import action_layout, agent_layout, task_name
 
 from ..friction import FRICTIONLESS_ROBOT, compensate_friction
+from ..policies import PolicyKind, register_policy
 from .action_codec import TemporalEnsemble
 from .checkpoints import WEIGHTS_DIR, WeightsError, load_member, members_for
 from .frames import observation_frames
+from .kinds import member_kind, members_policy
 from .sampler import mask_names, sample_observation
 
 # One intra-op thread: measured 6 ms per IL forward pass, against hundreds of ms when torch's thread pool
@@ -35,7 +37,7 @@ def to_batch(sample: dict) -> list[torch.Tensor]:
 
 class EnsemblePolicy:
     def __init__(self, env_name: str, weights_dir: Path | None = None, seed: int = 0, kinds=None):
-        """`kinds`: use only the members of these kinds ("il", "dt"); None: all enabled members."""
+        """`kinds`: use only the members of these kinds (kinds.py: "il", "dt", ...); None: all enabled members."""
         torch.set_num_threads(TORCH_THREADS)
         weights_dir = WEIGHTS_DIR if weights_dir is None else Path(weights_dir)
         self.task = task_name(env_name)
@@ -46,12 +48,13 @@ class EnsemblePolicy:
             which = "" if kinds is None else f" of kind {'/'.join(kinds)}"
             raise WeightsError(f"{Path(weights_dir) / 'manifest.json'} lists no members{which} for {self.task}")
         self.members = [(e, load_member(e, self.task, weights_dir)) for e in entries]
-        check_compatible(self.members, weights_dir)
         self.add_friction = demo_robot(entries) == FRICTIONLESS_ROBOT
         self.yaw_index = agent_layout(self.task).base_yaw
-        cfg = chunk_config(self.members[0][1])
-        self.plan, self.ensemble = cfg.plan, TemporalEnsemble(cfg.chunk)
-        self.frame_sets = [chunk_config(net).frame_set for _, net in self.members]
+        self.kinds = [member_kind(e["kind"]) for e in entries]
+        configs = [kind.chunk_config(net) for kind, (_, net) in zip(self.kinds, self.members)]
+        check_compatible(entries, configs, weights_dir)
+        self.plan, self.ensemble = configs[0].plan, TemporalEnsemble(configs[0].chunk)
+        self.frame_sets = [cfg.frame_set for cfg in configs]
         self.mask_names = mask_names(env_name)
         self.seed = seed
         self.reset()
@@ -60,8 +63,8 @@ class EnsemblePolicy:
         self.rng = np.random.RandomState(self.seed)
         # Per DT member, the IL features of the last `context` steps: each step computes one new feature row
         # instead of re-running the point network over the whole window.
-        self.feature_history = [deque(maxlen=e["config"]["context"]) if e["kind"] == "dt" else None
-                                for e, _ in self.members]
+        self.feature_history = [None if kind.history(e["config"]) is None else deque(maxlen=kind.history(e["config"]))
+                                for kind, (e, _) in zip(self.kinds, self.members)]
         self.ensemble.reset()
 
     def act(self, obs) -> np.ndarray:
@@ -79,14 +82,8 @@ class EnsemblePolicy:
         inputs = {fs: points + [torch.from_numpy(observation_frames(sample, self.mask_names, self.env_name, fs))[None]]
                   for fs in dict.fromkeys(self.frame_sets)}  # members may see different frames of one observation
         conts, probs = [], []
-        for (entry, net), history, frame_set in zip(self.members, self.feature_history, self.frame_sets):
-            batch = inputs[frame_set]
-            if entry["kind"] == "il":
-                raw = net(*batch)[0]
-            else:
-                history.append(net.il.frame_features(*batch)[0])
-                raw = net.from_features(torch.stack(list(history))[None])[0, -1]
-            cont, prob = net.split(raw)
+        for kind, (_, net), history, frame_set in zip(self.kinds, self.members, self.feature_history, self.frame_sets):
+            cont, prob = net.split(kind.act(net, inputs[frame_set], history))
             conts.append(cont.double().numpy())
             probs.append(prob.double().numpy())
         agent = sample["agent"]
@@ -107,14 +104,13 @@ def demo_robot(entries: list[dict]) -> str:
     return robots.pop()
 
 
-def chunk_config(net):
-    return net.cfg if hasattr(net.cfg, "chunk") else net.cfg.il
-
-
-def check_compatible(members: list, weights_dir) -> None:
+def check_compatible(entries: list[dict], configs: list, weights_dir) -> None:
     """An error naming the files when the members predict in different plan spaces (their actions cannot be
     averaged). Their inputs may differ: each member sees the observation in its own frame set."""
-    spaces = {(chunk_config(n).plan, chunk_config(n).chunk) for _, n in members}
+    spaces = {(cfg.plan, cfg.chunk) for cfg in configs}
     if len(spaces) > 1:
-        files = [e["file"] for e, _ in members]
+        files = [e["file"] for e in entries]
         raise WeightsError(f"{weights_dir}: members {files} predict in different plan spaces {sorted(map(str, spaces))}")
+
+
+register_policy(PolicyKind("ensemble", members_policy(None), "late fusion of every enabled member of the task"))

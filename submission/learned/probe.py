@@ -1,4 +1,4 @@
-"""Fingerprints of the shipped members: the actions each kind of member ("il", "dt") and the ensemble take on a
+"""Fingerprints of the shipped members: the actions each kind of member (kinds.py) and the ensemble take on a
 fixed synthetic observation, as the members learned them (before any friction compensation, which is tested on
 its own), recorded in weights/probe_actions.json when the weights are shipped.
 
@@ -17,11 +17,16 @@ import numpy as np
 from spec2021 import TASKS, agent_layout, task_masks
 
 from .checkpoints import WEIGHTS_DIR, members_for
+from .kinds import member_kinds
 
 PROBE_FILE = "probe_actions.json"
 PROBE_STEPS = 3  # fills a DT member's history and the temporal ensemble with more than one prediction
 PROBE_POINTS = 5000
-POLICIES = {"il": ("il",), "dt": ("dt",), "ensemble": None}
+
+
+def probed_policies() -> dict:
+    """{policy name: the member kinds it runs}: one policy per registered member kind, and the whole ensemble."""
+    return {**{kind: (kind,) for kind in member_kinds()}, "ensemble": None}
 
 
 def probe_observation(task: str, step: int) -> dict:
@@ -46,7 +51,7 @@ def all_probes(weights_dir: Path = WEIGHTS_DIR) -> dict:
     for task in TASKS:
         kinds_present = {m["kind"] for m in members_for(task, weights_dir)}
         # a policy is probed when the task has its members (the ensemble: any member at all)
-        out[task] = {name: probe_actions(task, kinds, weights_dir) for name, kinds in POLICIES.items()
+        out[task] = {name: probe_actions(task, kinds, weights_dir) for name, kinds in probed_policies().items()
                      if kinds_present and set(kinds or ()) <= kinds_present}
     return out
 

@@ -1,0 +1,84 @@
+"""Kinds of ensemble members: what a manifest entry's "kind" means, in one registered record per kind.
+
+A kind says how its manifest config becomes a network, how the network acts on one observation (given the
+history it keeps), and how the trainer (tools/train_policy.py) makes a fresh one and batches its rows. The IL
+and DT members register theirs in chunked.py; a new kind is one module that calls `register_member_kind` (and
+is imported: a module of this package is, on the first lookup that misses). Registering a kind also registers
+the policy of its name, which runs only that kind's members (the ablation rows of the paper's Table 1).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable, Optional
+
+from spec2021.plugins import failure_note, import_package_modules
+
+from ..policies import PolicyKind, register_policy, unregister_policy
+
+
+@dataclass(frozen=True)
+class TrainingStart:
+    """What the trainer hands a kind to make a fresh member: the prepared chunk data, the member's settings, the
+    task, the training rows, and the member it starts from (its recipe's "init"), loaded, or None."""
+    env_id: str
+    data: Any  # training.ChunkData
+    settings: Any  # tools/train_policy.py MemberSettings
+    train_idx: Any
+    init: Any = None
+
+
+@dataclass(frozen=True)
+class MemberKind:
+    name: str
+    build: Callable[[dict], Any]  # a manifest entry's config -> the network (weights are loaded into it after)
+    act: Callable[[Any, list, Any], Any]  # (net, batch, history deque or None) -> this step's raw prediction
+    history: Callable[[dict], Optional[int]] = lambda config: None  # steps of per-step features it keeps
+    # the ChunkConfig the network predicts in (plan space, chunk length, frame set); its `split(raw)` turns a
+    # raw prediction into (continuous plan, open probability)
+    chunk_config: Callable[[Any], Any] = lambda net: net.cfg
+    # training (tools/train_policy.py)
+    new: Optional[Callable[[TrainingStart], tuple[dict, Any]]] = None  # -> (config, fresh network)
+    needs_init: bool = False  # starts from another member of the recipe ("init"), whose settings it inherits
+    inherited_settings: tuple[str, ...] = ()
+    sequence: Callable[[Any], Optional[int]] = lambda settings: None  # rows per training example (None: single rows)
+    loss_head: Callable[[Any], Any] = lambda net: net  # the network whose standardization the loss uses
+    val_batch: int = 64  # validation examples per forward pass
+
+
+_kinds: dict[str, MemberKind] = {}
+
+
+def register_member_kind(kind: MemberKind) -> MemberKind:
+    known = _kinds.get(kind.name)
+    if known is not None and known != kind:
+        raise ValueError(f"member kind {kind.name!r} is already registered")
+    _kinds[kind.name] = kind
+    register_policy(PolicyKind(kind.name, members_policy((kind.name,)), f"the ensemble's {kind.name} members alone"))
+    return kind
+
+
+def unregister_member_kind(name: str) -> None:
+    if _kinds.pop(name, None) is not None:
+        unregister_policy(name)
+
+
+def member_kind(name: str) -> MemberKind:
+    failures = {} if name in _kinds else import_package_modules(__package__)
+    if name not in _kinds:
+        raise LookupError(f"unknown member kind {name!r}; registered: {sorted(_kinds)}{failure_note(failures)}")
+    return _kinds[name]
+
+
+def member_kinds() -> list[str]:
+    import_package_modules(__package__)
+    return list(_kinds)
+
+
+def members_policy(kinds: Optional[tuple[str, ...]]) -> Callable[[str], Any]:
+    """A policy builder: the ensemble of the task's members of these kinds (None: all of them)."""
+    def build(env_name: str):
+        from .ensemble import EnsemblePolicy
+
+        return EnsemblePolicy(env_name, kinds=kinds)
+    return build
+
