@@ -5,10 +5,11 @@
 #
 #   docker build -t ms2021-eval .                                    # CPU hosts: renders with Mesa lavapipe
 #   mkdir -p out && docker run --rm --network none -v "$PWD/out:/out" ms2021-eval \
-#       --env OpenCabinetDrawer-v0 --level-range 100-110            # -> out/eval_results.csv, out/error.log
-#   docker run --rm --network none -v "$PWD/entry:/entry:ro" -e PYTHONPATH=/entry -v "$PWD/out:/out" ms2021-eval --env PushChair-v0
+#       --env "$ENV_ID" --level-range 100-110                        # -> out/eval_results.csv, out/error.log
+#   docker run --rm --network none -v "$PWD/entry:/entry:ro" -e PYTHONPATH=/entry -v "$PWD/out:/out" ms2021-eval --env "$ENV_ID"
 #   docker build -t ms2021-eval:gpu --build-arg RENDER=gpu .         # GPU hosts: NVIDIA Vulkan ICD registered
-#   docker run --rm --gpus all -e NVIDIA_DRIVER_CAPABILITIES=all ms2021-eval:gpu --env PushChair-v0
+#   docker run --rm --gpus all -e NVIDIA_DRIVER_CAPABILITIES=all ms2021-eval:gpu --env "$ENV_ID"
+# (ENV_ID: a registered env id; `docker run --rm --entrypoint /kit/.venv/bin/python ms2021-eval -m spec2021` lists them)
 #
 # scripts/check_image.sh builds this image and smoke-runs it.
 FROM python:3.11-slim-bookworm
@@ -57,4 +58,4 @@ RUN if [ "$RENDER" = gpu ]; then \
 WORKDIR /out
 VOLUME /out
 ENTRYPOINT ["/kit/scripts/image_entrypoint.sh"]
-CMD ["--env", "OpenCabinetDrawer-v0", "--level-range", "100-110"]
+CMD ["--help"]

@@ -18,8 +18,8 @@ where it was when the move began: at the move's end and at most during it, in cm
 - `base turn`: one second at full yaw rate (3.14 rad/s);
 - `lift up`: the height joint at full speed (0.5 m/s) over its whole range.
 
-    python benchmarks/hand_drift.py                 # both arm dynamics, OpenCabinetDrawer-v0 (single arm)
-    python benchmarks/hand_drift.py --env MoveBucket-v0 --out benchmarks/results/hand_drift_dual.md
+    python benchmarks/hand_drift.py                 # both arm dynamics, the drawer task (single arm)
+    python benchmarks/hand_drift.py --env "$DUAL_ARM_ENV_ID" --out benchmarks/results/hand_drift_dual.md
 """
 from __future__ import annotations
 
@@ -96,7 +96,7 @@ def describe(offset: np.ndarray) -> str:
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--env", default="OpenCabinetDrawer-v0")
+    p.add_argument("--env", default=task_spec("OpenCabinetDrawer").env_id)
     p.add_argument("--level", type=int, default=3, help="the level whose start pose every move begins from")
     p.add_argument("--out", type=Path, default=None, help="also write the table here (Markdown)")
     args = p.parse_args()

@@ -20,15 +20,19 @@ from pathlib import Path
 
 import numpy as np
 
+from spec2021 import action_layout, env_ids, task_spec
+
 ROOT = Path(__file__).resolve().parents[1]
 ZERO_ENTRY = '''
 import numpy as np
+
+ACTION_DIMS = {action_dims!r}
 
 class UserPolicy:
     obs_mode = "pointcloud"
 
     def __init__(self, env_name):
-        self.dim = 22 if env_name in ("PushChair-v0", "MoveBucket-v0") else 13
+        self.dim = ACTION_DIMS[env_name]
 
     def act(self, obs):
         return np.zeros(self.dim, dtype=np.float32)
@@ -36,11 +40,10 @@ class UserPolicy:
 
 
 def pointcloud_observation(env_id: str, rng: np.random.Generator) -> dict:
-    from spec2021 import task_spec
+    from spec2021 import agent_layout, task_masks
 
-    arms = task_spec(env_id).arms
-    n, seg_channels = 192_000, 3 if arms == 1 else 1
-    return {"agent": rng.standard_normal(38 if arms == 1 else 68).astype(np.float32),
+    n, seg_channels = 192_000, len(task_masks(env_id))
+    return {"agent": rng.standard_normal(agent_layout(env_id).dim).astype(np.float32),
             "pointcloud": {"xyz": rng.standard_normal((n, 3)).astype(np.float32),
                            "rgb": rng.random((n, 3)).astype(np.float32),
                            "seg": rng.random((n, seg_channels)) < 0.1}}
@@ -62,7 +65,7 @@ def time_steps(policy, obs: dict, steps: int) -> list[float]:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--steps", type=int, default=300)
-    p.add_argument("--tasks", nargs="+", default=["OpenCabinetDrawer-v0", "PushChair-v0"])
+    p.add_argument("--tasks", nargs="+", default=[task_spec(t).env_id for t in ("OpenCabinetDrawer", "PushChair")])
     args = p.parse_args(argv)
     from maniskill2021.evaluation.channel import socket_pair
     from maniskill2021.evaluation.entry_side import ENTRY_COMMAND
@@ -75,7 +78,7 @@ def main(argv=None) -> int:
         entry_dir = Path(folder) / "entry"
         entry_dir.mkdir()
         Path(folder).chmod(0o755)
-        (entry_dir / "user_solution.py").write_text(ZERO_ENTRY)
+        (entry_dir / "user_solution.py").write_text(ZERO_ENTRY.format(action_dims={e: action_layout(e).dim for e in env_ids()}))
         config = {"policy": "user_solution", "solution_dir": str(entry_dir)}
         rows = []
         for env_id in args.tasks:

@@ -30,7 +30,7 @@ from tables import print_and_save  # noqa: E402
 
 from spec2021 import ARM_JOINT_SPEED, BASE_LINEAR_SPEED, BASE_YAW_RATE, HEIGHT_SPEED, ActionLayout, task_spec  # noqa: E402
 
-TASKS = ("OpenCabinetDrawer-v0", "MoveBucket-v0")
+TASKS = tuple(task_spec(t).env_id for t in ("OpenCabinetDrawer", "MoveBucket"))  # one single-, one dual-arm
 LEVEL = 3
 
 

@@ -25,6 +25,10 @@ TAG="${TAG:-localhost/ms2021-eval:check}"
 BASE_IMAGE=docker.io/library/python:3.11-slim-bookworm
 HOST_CA_BUNDLE="${SSL_CERT_FILE:-/etc/ssl/certs/ca-certificates.crt}"
 HOST_PYTHON=.venv/bin/python; [ -x "$HOST_PYTHON" ] || HOST_PYTHON=python3  # its pip config finds the torch wheel
+# the tasks the checks play, by registry name (the env id's version comes from spec2021)
+env_id() { PYTHONPATH=. "$HOST_PYTHON" -c "import sys; from spec2021 import task_spec; print(task_spec(sys.argv[1]).env_id)" "$1"; }
+DRAWER=$(env_id OpenCabinetDrawer)
+CHAIR=$(env_id PushChair)
 OFFLINE_BASE=0
 for arg in "$@"; do
   case "$arg" in
@@ -155,15 +159,15 @@ record "build argument TORCH_INDEX_URL not in the run-time env" \
 record "Vulkan device is lavapipe" \
   "$("$ENGINE" run --rm --entrypoint /kit/.venv/bin/python "$TAG" -c 'import sapien; print(sapien.render.get_device_summary())' 2>&1 | grep -c 'llvmpipe')" "1"
 
-evaluate "kit entry, drawer" 1.0000 /kit/user_solution.py -- --env OpenCabinetDrawer-v0 --split test --level-list 2000
+evaluate "kit entry, drawer" 1.0000 /kit/user_solution.py -- --env "$DRAWER" --split test --level-list 2000
 record "env side runs as evaluator" "$(grep -c 'env side: user evaluator (uid 1000)' "$WORK/out/kit_entry__drawer/run.log")" "1"
 record "entry runs as its own uid" "$(grep -o 'entry uid 59[0-9]*' "$WORK/out/kit_entry__drawer/run.log" | head -1 | cut -c1-12)" "entry uid 59"
 evaluate "kit entry, chair, --user 4242:4242" 1.0000 /kit/user_solution.py --user 4242:4242 -- \
-  --env PushChair-v0 --split test --level-list 2000
+  --env "$CHAIR" --split test --level-list 2000
 ENTRY="$WORK/entries/own_submission"
 mkdir -p "$WORK/entries" && cp -r tests/entries/own_submission "$ENTRY" && chmod -R a+rX "$WORK/entries"
 evaluate "mounted entry with its own submission" 0.0000 /entry/user_solution.py \
-  -v "$ENTRY:/entry:ro" -e PYTHONPATH=/entry -- --env OpenCabinetDrawer-v0 --split test --level-list 2000
+  -v "$ENTRY:/entry:ro" -e PYTHONPATH=/entry -- --env "$DRAWER" --split test --level-list 2000
 grep -q "own_submission entry: zero actions" "$WORK/out/mounted_entry_with_its_own_submission/entry_output.log" \
   && record "mounted entry's own submission imported" yes yes || record "mounted entry's own submission imported" no yes
 for entry in tests/entries/*/; do
@@ -171,23 +175,23 @@ for entry in tests/entries/*/; do
   [ "$name" = own_submission ] || [ "$name" = attacks ] || [ "$name" = numpy_1_20 ] && continue
   cp -r "$entry" "$WORK/entries/$name" && chmod -R a+rX "$WORK/entries/$name"
   evaluate "entry $name (20 steps)" 0.0000 /entry/user_solution.py -v "$WORK/entries/$name:/entry:ro" -e PYTHONPATH=/entry -- \
-    --env OpenCabinetDrawer-v0 --split test --level-list 2000 --max-steps 20
+    --env "$DRAWER" --split test --level-list 2000 --max-steps 20
 done
 # a 2021 entry that needs numpy 1.20's names (and swallows its errors): it scores as on numpy 1.20, and says so
 cp -r tests/entries/numpy_1_20 "$WORK/entries/numpy_1_20" && chmod -R a+rX "$WORK/entries/numpy_1_20"
 ALLOW_ERRORS=1 evaluate "entry numpy_1_20 (a full level)" 1.0000 /entry/user_solution.py \
-  -v "$WORK/entries/numpy_1_20:/entry:ro" -e PYTHONPATH=/entry -- --env OpenCabinetDrawer-v0 --split train --level-list 1000
+  -v "$WORK/entries/numpy_1_20:/entry:ro" -e PYTHONPATH=/entry -- --env "$DRAWER" --split train --level-list 1000
 record "numpy 1.20 names it used, in error.log" \
   "$(grep -c 'numpy removed since 1.20 (answered with their 1.20 meaning): np.int at' "$WORK/out/entry_numpy_1_20__a_full_level_/error.log" 2>/dev/null)" "1"
 record "what it printed, in entry_output.log" \
-  "$(grep -c '^numpy_1_20 entry playing OpenCabinetDrawer-v0' "$WORK/out/entry_numpy_1_20__a_full_level_/entry_output.log" 2>/dev/null)" "1"
+  "$(grep -c "^numpy_1_20 entry playing $DRAWER" "$WORK/out/entry_numpy_1_20__a_full_level_/entry_output.log" 2>/dev/null)" "1"
 mkdir -p "$WORK/entries/attacks"
 for entry in tests/entries/attacks/*/; do
   name="$(basename "$entry")"
   cp -r "$entry" "$WORK/entries/attacks/$name" && chmod -R a+rX "$WORK/entries/attacks/$name"
   ALLOW_ERRORS=1 evaluate "attack $name" 0.0000 /entry/user_solution.py -v "$WORK/entries/attacks/$name:/entry:ro" \
     -e PYTHONPATH=/entry -e ATTACK_OUT=/out -e ATTACK_KIT=/kit --network none -- \
-    --env OpenCabinetDrawer-v0 --split test --level-list 2000,2001 --max-steps 3
+    --env "$DRAWER" --split test --level-list 2000,2001 --max-steps 3
 done
 
 echo

@@ -18,7 +18,9 @@ if ! command -v chromium >/dev/null; then
   apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends chromium
 fi
 
-$PY tools/local_eval.py --policy hrm --tasks OpenCabinetDrawer-v0 PushChair-v0 --splits train test --episodes 1 \
+TASKS=$($PY -c 'from spec2021 import task_spec; print(*(task_spec(t).env_id for t in ("OpenCabinetDrawer", "PushChair")))')
+# shellcheck disable=SC2086  # one env id per word
+$PY tools/local_eval.py --policy hrm --tasks $TASKS --splits train test --episodes 1 \
     --max-steps 60 --out "$OUT" --allow-errors
 PAGE=$(realpath "$OUT/index.html")
 # --v=1 logs every file the page loads (FileURLLoader) and every console message (CONSOLE)

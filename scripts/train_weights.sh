@@ -2,7 +2,7 @@
 # The shipped weights of one task, from nothing, as its recipe (weights/recipes/<ENV_ID>.json) says:
 # HRM demos on train objects (point samples recorded during the rollouts) -> each member in recipe order
 # (the IL net, then the DT that starts from it) -> weights/ + manifest entries.
-#   bash scripts/train_weights.sh OpenCabinetDoor-v0
+#   bash scripts/train_weights.sh ENV_ID        # a registered env id: `python -m spec2021` lists them
 # Every stage resumes: demos skip the levels already tried, training continues from runs/<member>/training_state.pt.
 # demos/ and runs/ stay out of git; weights/ is committed.
 set -euo pipefail

@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """The 2021 evaluation command line, for one task:
 
-    PYTHONPATH=/path/to/solution python tools/evaluate_policy.py --env OpenCabinetDrawer-v0 \
+    PYTHONPATH=/path/to/solution python tools/evaluate_policy.py --env ENV_ID \
         --level-range 100-110 --result-path eval_results.csv --error-path error.log
 
 `--level-range A-B` means levels range(A, B) (default 100-110); `--level-list 1,3,5` overrides it. The CSV has
@@ -75,7 +75,9 @@ def main(argv=None) -> int:
     except ValueError as err:
         p.error(str(err))
     if "-v0" not in args.env:
-        p.error("the env name must contain -v0, e.g. OpenCabinetDrawer-v0")
+        from spec2021 import env_ids
+
+        p.error(f"the env name must contain -v0, e.g. {env_ids()[0]}")
 
     try:
         solution_dir = solution_dir_from_pythonpath()

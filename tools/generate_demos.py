@@ -7,10 +7,10 @@
    The rollout renders every observation anyway, so it also stores the fixed-size point samples of each kept
    episode (the same sampler as inference: 1200 points, per-mask quotas) with the agent vector and the label
    in OUT/samples.h5: one demo costs one rendered episode.
-       python tools/generate_demos.py --env OpenCabinetDrawer-v0 --episodes 40 --out demos/OpenCabinetDrawer-v0
+       python tools/generate_demos.py --env ENV_ID --episodes 40 --out demos/ENV_ID
 2. Optional: re-render the samples by replaying the recorded env states (e.g. for trajectories recorded with
    --no-samples, or after the sampler changed); gives the same rows as stage 1 for the same episode:
-       python tools/generate_demos.py --env OpenCabinetDrawer-v0 --convert --out demos/OpenCabinetDrawer-v0
+       python tools/generate_demos.py --env ENV_ID --convert --out demos/ENV_ID
 
 Demo levels are 5000+i by default; evaluator (1000-2999), validation (6000-6999) and reserved (9000+) levels are
 refused. --object-draws FIRST-LAST draws the objects from more of the train split's generator schedule.
@@ -22,8 +22,8 @@ With --ray on a multi-node cluster, stage 2 workers read OUT/trajectories.h5: OU
 DAgger (Ross et al. 2011) rounds: with --learner WEIGHTS_DIR the learned IL policy drives (each step the HRM's action
 is executed instead with probability --beta) while the HRM, run alongside on the same observations, labels every
 step; all episodes are kept, up to the step where the HRM itself gives up. Use fresh levels per round:
-       python tools/generate_demos.py --env OpenCabinetDoor-v0 --learner weights --beta 0.3 --level-base 7000 \
-           --episodes 20 --out demos/OpenCabinetDoor-v0-dagger1
+       python tools/generate_demos.py --env ENV_ID --learner weights --beta 0.3 --level-base 7000 \
+           --episodes 20 --out demos/ENV_ID-dagger1
 Note: learner rollouts interact with the environment, so DAgger-trained weights are outside the 2021 "no
 interaction" track (plain HRM demos are within it: they stand in for the demonstrations the organisers gave).
 A recipe's demo set may be such a round ("learner", "beta"); two rounds with this HRM did not help (docs/experiments/).

@@ -1,8 +1,8 @@
 #!/usr/bin/env python
 """Ship a task's members from another weights folder (e.g. a training run's `--out-dir`) into weights/.
 
-    python tools/ship_members.py --from /scratch/weights --task OpenCabinetDrawer-v0        # replace the task's members
-    python tools/ship_members.py --from /scratch/weights --task PushChair-v0 --keep-old     # add them beside the old ones
+    python tools/ship_members.py --from /scratch/weights --task ENV_ID                # replace the task's members
+    python tools/ship_members.py --from /scratch/weights --task ENV_ID --keep-old     # add them beside the old ones
 
 The files are copied and checked against their sha256; the task's entries in weights/manifest.json are replaced
 (the old files of the task are deleted unless --keep-old), and weights/probe_actions.json is recorded again,

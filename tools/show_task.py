@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """Write a picture of a task's scene (third-person camera) and of its point cloud coloured by mask.
 
-    python tools/show_task.py OpenCabinetDoor-v0 --split test --seed 3 --out results/pictures
+    python tools/show_task.py ENV_ID --split test --seed 3 --out results/pictures
 """
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """A 2021-API view of one task, registered with old `gym` under the 2021 ids.
 
-`gym.make("OpenCabinetDrawer-v0", obs_mode="pointcloud")` returns an `Env2021`: 4-tuple `step` (done =
+`gym.make(env_id, obs_mode="pointcloud")` returns an `Env2021`: 4-tuple `step` (done =
 terminated or truncated), `reset(level=L)` returning the observation, `set_env_mode(obs_mode, reward_type)`,
 gym spaces, `seed`, `close`. It builds the simulator only when it first needs it (reset, or reading
 `observation_space`): the 2021 example builds one env per task just to read its action space.
