@@ -171,7 +171,8 @@ def _ctx(obs, mem, plan=None):
 
 def test_lift_detects_empty_grip():
     bucket = P.BucketEstimate(np.array([0.0, 0.0]), 0.25, 0.15, 0.2, 0.175, 100, None)
-    mem = B.BucketMemory(bucket=bucket, grip_gap=2 * (0.15 - B.TUNING.squeeze_depth) + 0.005, grip_height=0.15,
+    # the hands stopped 18.5 cm apart on a body 30 cm across: they squeezed through where its wall should be
+    mem = B.BucketMemory(bucket=bucket, grip_gap=0.185, grip_height=0.15,
                          q={"grip": {"right": np.asarray(B.TUNING.init_q), "left": np.asarray(B.TUNING.init_q)}})
     task = B.LiftHold()
     assert task(_ctx(make_obs(height=0.15), mem)) is None
@@ -180,7 +181,7 @@ def test_lift_detects_empty_grip():
 
 def test_lift_raises_when_holding():
     bucket = P.BucketEstimate(np.array([0.0, 0.0]), 0.25, 0.15, 0.2, 0.175, 100, None)
-    mem = B.BucketMemory(bucket=bucket, grip_gap=0.3, grip_height=0.15,
+    mem = B.BucketMemory(bucket=bucket, grip_gap=0.3, grip_height=0.15,  # the hands stopped at its wall
                          q={"grip": {"right": np.asarray(B.TUNING.init_q), "left": np.asarray(B.TUNING.init_q)}})
     a = B.LiftHold()(_ctx(make_obs(height=0.15), mem))
     assert a is not None and a[3] > 0
@@ -230,19 +231,35 @@ def test_idle_reports_the_earlier_failure_and_the_other_steps_are_skipped():
     assert idle.failure == plan.failure
 
 
+@pytest.mark.slow
 def test_centre_estimate_on_rendered_clouds_is_unbiased_along_the_view():
-    """The near rim hides the lower far inner wall; the estimate corrects for it (levels outside the evaluator's)."""
+    """The near rim hides the lower far inner wall, which pulls the mid-point of the wall band's extremes toward the
+    robot; the estimate corrects for it. Graded against the body's centre of mass on levels 4100-4105 of both
+    splits, which no constant was tuned on (FAR_EXTREME_BIAS came from 3000-3029; the evaluator's are 1000-1019
+    and 2000-2019) and which include the held-out square test bucket twice. Measured there, along the view:
+    mean +1.0 mm, median |error| 1.4 mm, worst 5.0 mm (a square bucket); in the plane: worst 6.8 mm (the other
+    square one, across the view). Without the correction (9.9 mm along the view on every estimate) the mean
+    would be -8.9 mm."""
     import maniskill2021
 
-    env = maniskill2021.make("MoveBucket-v0", obs_mode="pointcloud", split="train")
-    errors = []
-    for level in range(3000, 3010):
-        obs, _ = env.reset(seed=level)
-        body = env.unwrapped._body
-        com = np.asarray((body.entity_pose * body.cmass_local_pose).p)[:2]
-        view = Observation(obs, "MoveBucket-v0")
-        est = P.estimate_bucket(*view.scene_colors(0.005), view.base_xy)
-        u = (est.center - view.base_xy) / np.linalg.norm(est.center - view.base_xy)
-        errors.append(float((est.center - com) @ u))
-    env.close()
-    assert abs(np.mean(errors)) < 0.003 and np.median(np.abs(errors)) < 0.006, np.round(errors, 4)
+    along, planar = [], []
+    for split in ("train", "test"):
+        env = maniskill2021.make("MoveBucket-v0", obs_mode="pointcloud", split=split)
+        try:
+            for level in range(4100, 4106):
+                obs, _ = env.reset(seed=level)
+                body = env.unwrapped._body
+                com = np.asarray((body.entity_pose * body.cmass_local_pose).p)[:2]
+                view = Observation(obs, "MoveBucket-v0")
+                est = P.estimate_bucket(*view.scene_colors(0.005), view.base_xy)
+                assert est is not None, (split, level)
+                u = (com - view.base_xy) / np.linalg.norm(com - view.base_xy)  # the view direction, to the true centre
+                along.append(float((est.center - com) @ u))
+                planar.append(float(np.linalg.norm(est.center - com)))
+        finally:
+            env.close()
+    along = np.array(along)
+    report = f"along the view (mm): {np.round(1000 * along, 1)}, in the plane: {np.round(1000 * np.array(planar), 1)}"
+    assert abs(along.mean()) < 0.003, report  # unbiased: a bias a third the size of the correction fails
+    assert np.median(np.abs(along)) < 0.003, report
+    assert np.max(np.abs(along)) < 0.008 and max(planar) < 0.01, report  # within a centimetre on every level

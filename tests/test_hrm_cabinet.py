@@ -168,19 +168,54 @@ def make_obs(base=(-1.6, 0.8), yaw=0.0, height=0.0, q=(0, 0, 0, -1.5, 0, 3, 0.78
     return FakeObs(agent, xyz, seg).get()
 
 
+# The synthetic scene of make_obs: the front face at x = FACE_X, facing the robot (-x); the handle a bar of
+# BAR_THICKNESS whose axis lies at BAR_AXIS_X (the camera sees its front half, the outer surface at -0.34).
+FACE_X = -0.30
+BAR_THICKNESS = 0.02
+BAR_AXIS_X = -0.33
+LIFT_RANGE = (0.0, 1.6)  # the lift joint's limits (docs/spec_2021.md 2.1)
+# m from the base's centre to the face, at least: the lift column alone (a 0.3 x 0.2 m collision box in the robot's
+# URDF, mani_skill's mobile_panda_single_arm.urdf) needs 0.15, the torso and arm on it more
+BASE_CLEARANCE = 0.3
+START_Q = np.array([0, 0, 0, -1.5, 0, 3, 0.78])  # the arms' start pose (docs/spec_2021.md 2.1)
+
+
+def arm_reach_error(mem) -> tuple[float, float]:
+    """Position (m) and rotation errors of the right arm's best joint solution (within the joint limits) for the
+    frozen grasp (point and hand rotation) with the base standing at the frozen target, yaw and lift."""
+    from submission.hrm import bucket_perception as bp
+    from submission.hrm.motion import rot_z
+
+    to_base = rot_z(-mem.yaw_t)
+    target = to_base @ np.r_[mem.grasp[:2] - mem.base_xy, mem.grasp[2]]
+    _, pos_err, rot_err = bp.solve_ik("right", mem.lift, target, to_base @ mem.rot, START_Q)
+    return pos_err, rot_err
+
+
 def test_perceive_freezes_grasp_geometry():
+    """The frozen grasp closes the pads around the bar, and the base target is a stance from which the arm reaches
+    it. Measured: the fingertip point 0.9 mm behind the bar's outer surface, the pads reaching 1.0 cm past its axis
+    and stopping 2.0 cm short of the face; the base 0.66 m in front of the face; the arm's solution within 1 mm and
+    0.001 rad (35 cm farther, the same solver misses by 7 cm)."""
     mem = cab.CabinetMemory()
     assert cab.perceive(make_obs(), mem)
     assert np.allclose(mem.normal, [-1, 0, 0], atol=1e-3)
     assert not mem.handle.vertical
-    assert mem.grasp[0] == pytest.approx(-0.34 + cab.grasp_depth(mem.handle), abs=0.003)
-    assert 0.0 < cab.grasp_depth(mem.handle) < 0.006  # a 2 cm bar: pads centred on it
-    assert np.allclose(mem.rot[:, 2], [1, 0, 0], atol=1e-3)
-    assert abs(mem.rot[2, 1]) == pytest.approx(1.0, abs=1e-3)  # fingers open vertically
+    tip, approach, opening = mem.grasp, mem.rot[:, 2], mem.rot[:, 1]
+    assert np.allclose(approach, [1, 0, 0], atol=1e-3)  # the hand comes straight at the face
+    # along the approach: the pads, [tip, tip + pad_length], span the bar's axis and stop short of the face
+    pads = tip[0], tip[0] + cab.GRASP.pad_length
+    assert BAR_AXIS_X - BAR_THICKNESS / 2 < pads[0] < BAR_AXIS_X < pads[1] < FACE_X
+    # across: at the bar's middle, within its thickness in height
+    assert abs(tip[1]) < 0.01 and abs(tip[2] - 0.6) < BAR_THICKNESS / 2
+    # the fingers close across the bar (a level bar along y): opening vertical, square to the bar and the approach
+    assert abs(opening[2]) == pytest.approx(1.0, abs=1e-3) and abs(opening[1]) < 1e-3
+    # the base faces the front, stands clear of it, and from there the arm reaches the grasp
     assert mem.yaw_t == pytest.approx(0.0, abs=1e-3)
-    # base target puts the handle at the comfortable reach
-    assert np.allclose(mem.base_xy, mem.grasp[:2] - np.asarray(cab.GRASP.reach[:2]), atol=1e-6)
-    assert mem.lift == pytest.approx(mem.grasp[2] - cab.GRASP.shoulder_z, abs=1e-6)
+    assert FACE_X - mem.base_xy[0] > BASE_CLEARANCE
+    assert LIFT_RANGE[0] <= mem.lift <= LIFT_RANGE[1]
+    pos_err, rot_err = arm_reach_error(mem)
+    assert pos_err < 0.005 and rot_err < 0.05, (pos_err, rot_err)
 
 
 def test_perceive_vertical_handle_opens_fingers_laterally():
@@ -190,9 +225,13 @@ def test_perceive_vertical_handle_opens_fingers_laterally():
 
 
 def test_low_handle_clips_the_lift_at_zero():
+    """A handle 0.2 m up, below where the arm comfortably reaches with the lift down: the lift stays at its lower
+    limit and the arm reaches down to the grasp (measured: within 0.5 mm and 0.001 rad)."""
     mem = cab.CabinetMemory()
     cab.perceive(make_obs(handle_center=(-0.33, 0.0, 0.2)), mem)
-    assert mem.lift == 0.0
+    assert mem.lift == LIFT_RANGE[0]
+    pos_err, rot_err = arm_reach_error(mem)
+    assert pos_err < 0.005 and rot_err < 0.05, (pos_err, rot_err)
 
 
 def test_drawer_plan_approaches_then_creeps_when_handle_hidden():
@@ -217,7 +256,8 @@ def test_close_on_nothing_triggers_a_retry_at_another_depth():
     for _ in range(cab.GRASP.close_steps):
         a = plan.act(make_obs(fingers=(0.0005, 0.0005)))
     assert plan.current == "Backoff" and plan.memory.retries == 1
-    assert plan.memory.extra_depth == cab.GRASP.retry_depths[1] != 0
+    # the next attempt goes in at another depth, by less than half the bar's thickness (the pads still meet it)
+    assert 0 < abs(plan.memory.extra_depth) < BAR_THICKNESS / 2
     assert np.all(a[SINGLE_ARM_ACTION.fingers("right")] > 0)  # fingers open again
     assert any("retry 1: closed on nothing" in line for line in plan.log)  # the log lasts the episode
     a = plan.act(make_obs())  # the back-off pulls the hand out along its approach axis, fingers open
@@ -259,12 +299,12 @@ def test_a_retry_aims_at_a_grasp_not_tried_yet():
         assert abs(plan.memory.rot[2, 1]) == pytest.approx(1.0, abs=1e-3)  # still across the level bar
         seen.append(plan.memory.grasp.copy())
     assert len(plan.memory.tried) == 3 and plan.memory.extra_depth == 0.0
-    cab.retry_grasp(ctx, close, "closed on nothing")  # every candidate tried: the middle again, another depth
+    cab.retry_grasp(ctx, close, "closed on nothing")  # every candidate tried: the middle again, at the retry's depth
     plan._apply_goto()
     cab.reaim_at_handle(ctx)
     cab.aim_at_next_grasp(ctx)
-    assert np.linalg.norm(plan.memory.grasp - seen[0] + plan.memory.extra_depth * plan.memory.normal) < 0.02
-    assert plan.memory.extra_depth == cab.GRASP.retry_depths[3]
+    assert np.linalg.norm(plan.memory.grasp - seen[0]) < 0.02  # the middle again
+    assert abs(plan.memory.extra_depth) < BAR_THICKNESS / 2  # at a depth where the pads still meet the bar
 
 
 def test_door_plan_estimates_hinge_and_swing_sign():
@@ -301,16 +341,19 @@ def test_grasp_depth_centres_pads_on_thin_bars_and_pinches_knob_rims():
 # -------------------------------------------------------------------------------------- flush pulls (hook)
 
 
+POCKET_FRONT_X = -0.27
+
+
 def flush_pull_obs(hole_z=(0.58, 0.62), hole_y=(-0.06, 0.06), spacing=0.006):
-    """A front face at x = -0.3 with a hole, and the pocket's back 3 cm behind it (seen through the hole, lower
-    part only, as the cameras look down into it)."""
+    """A front face at x = -0.3 with a hole, and the pocket behind it, which starts at x = POCKET_FRONT_X (3 cm behind
+    the face): seen through the hole, lower part only, as the cameras look down into it."""
     obs = make_obs()
     ys, zs = np.arange(-0.35, 0.35, spacing), np.arange(0.45, 0.75, spacing)
     grid = np.array([(y, z) for y in ys for z in zs])
     in_hole = (grid[:, 0] > hole_y[0]) & (grid[:, 0] < hole_y[1]) & (grid[:, 1] > hole_z[0]) & (grid[:, 1] < hole_z[1])
     face = np.column_stack([np.full((~in_hole).sum(), -0.3), grid[~in_hole]])
     seen = grid[in_hole & (grid[:, 1] < hole_z[0] + 0.012)]
-    pocket = np.column_stack([np.full(len(seen), -0.27), seen])
+    pocket = np.column_stack([np.full(len(seen), POCKET_FRONT_X), seen])
     obs.xyz = np.vstack([face, pocket]).astype(np.float32)
     obs.seg = np.zeros((len(obs.xyz), 3), dtype=bool)
     obs.seg[:, 1] = True
@@ -320,13 +363,18 @@ def flush_pull_obs(hole_z=(0.58, 0.62), hole_y=(-0.06, 0.06), spacing=0.006):
 
 
 def test_flush_pull_is_seen_as_a_hole_and_hooked_with_closed_fingers():
+    from maniskill2021.objects.handles import GEOMETRY  # the flush pulls' pocket the objects are built with
+
     mem = cab.CabinetMemory()
     assert cab.perceive(flush_pull_obs(), mem)
     assert mem.hook is not None and np.allclose(mem.hook, [0, 0, 1])  # a horizontal hole: hook up
     est = mem.handle
     assert est.center[2] == pytest.approx(0.60, abs=0.008)  # the hole's middle, not the pocket part seen
     assert est.extent_z == pytest.approx(0.04, abs=0.013) and est.extent_t == pytest.approx(0.12, abs=0.013)
-    assert mem.grasp[0] == pytest.approx(-0.27 + cab.GRASP.hook_insert, abs=0.002)  # inside the pocket
+    # the closed fingertips go in through the hole, past the lip they then hook behind, and stop inside the pocket,
+    # short of its back (a pocket is GEOMETRY.recess_back deep behind the panel); measured: 9 mm into the 15 mm
+    assert POCKET_FRONT_X < mem.grasp[0] < POCKET_FRONT_X + GEOMETRY.recess_back
+    assert abs(mem.grasp[1]) < 0.06 and abs(mem.grasp[2] - 0.60) < 0.02  # within the 12 x 4 cm hole
     assert abs(mem.rot[1, 1]) == pytest.approx(1.0, abs=1e-3)  # closed fingers lie along the hole
     assert cab.finger_command(mem) == -1.0
     plan = cab.make_drawer_plan()

@@ -39,12 +39,30 @@ def test_dockerfile_passes_hadolint():
     assert proc.returncode == 0, proc.stdout + proc.stderr
 
 
+def makefile_rule(makefile: str, target: str) -> tuple[list[str], str] | None:
+    """The prerequisites and recipe (its tab-indented lines) of the explicit rule for `target`, wherever it sits in
+    the Makefile; continuation lines are joined; None without such a rule."""
+    joined = makefile.replace("\\\n", " ")
+    match = re.search(rf"^{re.escape(target)}[ \t]*:(?![:=])(.*)\n((?:\t.*(?:\n|$))*)", joined, re.M)
+    if match is None:
+        return None
+    return match.group(1).split("#", 1)[0].split(), match.group(2)
+
+
 def test_dockerfile_and_make_setup_share_one_install_path():
     assert re.search(r"^FROM python:3\.11-slim-bookworm", DOCKERFILE, re.M), "Debian 12 / Python 3.11 base"
     assert "RUN RUNTIME_ONLY=1 bash scripts/setup.sh" in DOCKERFILE
     assert "COPY requirements.txt requirements.txt" in DOCKERFILE and "requirements-dev.txt" not in DOCKERFILE
     makefile = (ROOT / "Makefile").read_text()
-    assert "bash scripts/setup.sh" in makefile and "requirements-dev.txt" in makefile.split("\n", 8)[7]
+    stamp_rule = makefile_rule(makefile, "$(SETUP_STAMP)")
+    assert stamp_rule, "the Makefile has an explicit $(SETUP_STAMP) rule"
+    prerequisites, recipe = stamp_rule
+    # editing either requirements file (or the script) re-runs the one install path
+    assert {"requirements.txt", "requirements-dev.txt", "scripts/setup.sh"} <= set(prerequisites), prerequisites
+    assert "bash scripts/setup.sh" in recipe
+    for target in ("eval", "test", "test-fast"):  # "both set up first when needed" (README)
+        rule = makefile_rule(makefile, target)
+        assert rule and "$(SETUP_STAMP)" in rule[0], target
     setup = SETUP_SH.read_text()
     assert 'TORCH_VERSION="2.13.0"' in setup and "files=(requirements.txt)" in setup and "files+=(requirements-dev.txt)" in setup
     assert setup.index('install_torch "$py"') < setup.index('--no-deps -r "$f"'), "torch goes in first"
