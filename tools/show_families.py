@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """Contact sheets of a procedural object set: one third-person picture per layout and per handle style.
 
-    python tools/show_families.py --splits-version 2 --out docs/pictures
+    python tools/show_families.py --splits-version 2 --out benchmarks/results/pictures
 writes <out>/<Task>_v<N>_families.png for the cabinet tasks (each tile: the first model of the set that has
 that layout or that handle style on its target, at level 0 of its split).
 """
