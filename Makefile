@@ -47,17 +47,19 @@ pictures: $(SETUP_STAMP)
 	  for split in train test; do $(PY) tools/show_task.py $$env --split $$split --seed 3 --out results/pictures || exit 1; done; \
 	done
 
-# Everything (CI): the linter, then every test, the closed-loop HRM score guards (marked slow) included.
+# Everything (CI): the linter, then every test, the closed-loop HRM score guards (marked slow) included, spread
+# over TEST_WORKERS processes (pytest-xdist; worksteal: an idle worker takes queued tests from a busy one).
+TEST_WORKERS ?= 2
 test: $(SETUP_STAMP) $(VENV_2021_STAMP)
 	@mkdir -p $(XDG_RUNTIME_DIR)
 	$(PY) -m ruff check .
-	$(PY) -m pytest -q tests
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist worksteal tests
 
 # The inner loop: the linter and the tests not marked slow (no long closed-loop episodes).
 test-fast: $(SETUP_STAMP)
 	@mkdir -p $(XDG_RUNTIME_DIR)
 	$(PY) -m ruff check .
-	$(PY) -m pytest -q -m "not slow" tests
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist worksteal -m "not slow" tests
 
 bench: $(SETUP_STAMP)
 	$(PY) benchmarks/env_speed.py

@@ -17,6 +17,10 @@ pytestmark = pytest.mark.slow  # episodes in the simulator or in subprocesses: `
 ROOT = Path(__file__).resolve().parents[1]
 ENTRIES = ROOT / "tests" / "entries"
 ENTRIES_2021 = ["gym_random", "set_env_mode", "mani_skill_env", "own_env_4tuple"]
+# Both command lines import an entry through one path (maniskill2021/evaluation/entries.py), so each 2021 style is
+# played on one of them, and one style on both.
+ON_LOCAL_EVAL = ["gym_random", "set_env_mode"]
+ON_EVALUATE_POLICY = ["mani_skill_env", "own_env_4tuple", "gym_random"]
 
 
 @pytest.fixture
@@ -105,7 +109,11 @@ def scores_of_local_eval(out: Path) -> list[dict]:
     return [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines() if line.strip()]
 
 
-@pytest.mark.parametrize("entry", ENTRIES_2021)
+def test_every_2021_style_is_played_on_a_command_line():
+    assert set(ON_LOCAL_EVAL) | set(ON_EVALUATE_POLICY) == set(ENTRIES_2021)
+
+
+@pytest.mark.parametrize("entry", ON_LOCAL_EVAL)
 def test_2021_entry_runs_unchanged_on_local_eval(entry, tmp_path):
     out = tmp_path / "run"
     proc = run_python([ROOT / "tools" / "local_eval.py", "--solution-dir", ENTRIES / entry, "--tasks", "OpenCabinetDrawer-v0",
@@ -116,7 +124,7 @@ def test_2021_entry_runs_unchanged_on_local_eval(entry, tmp_path):
     assert episodes[0]["steps"] == 5 and not episodes[0]["success"]
 
 
-@pytest.mark.parametrize("entry", ENTRIES_2021)
+@pytest.mark.parametrize("entry", ON_EVALUATE_POLICY)
 def test_2021_entry_runs_unchanged_on_evaluate_policy(entry, tmp_path):
     proc = run_python([ROOT / "tools" / "evaluate_policy.py", "--env", "OpenCabinetDrawer-v0", "--split", "test",
                        "--level-list", "2000", "--max-steps", "5"], tmp_path, pythonpath=ENTRIES / entry)
@@ -145,13 +153,13 @@ def test_a_2021_entry_gets_numpy_1_20_names_in_its_own_process_only(tmp_path, mo
     assert episode["entry_warnings"] == 1 and episode["entry_output_lines"] >= 3
     assert "| OpenCabinetDrawer-v0/train | 1 of 1 |" in (out / "results.md").read_text()
     assert not hasattr(np, "int"), "the evaluator's own process must not get the removed names"
-    monkeypatch.setenv("PYTHONPATH", str(entry))
+    monkeypatch.setenv("PYTHONPATH", str(entry))  # the 2021 command line: the same names, recorded its own way
     result, errors = tmp_path / "eval_results.csv", tmp_path / "error.log"
     assert evaluate_policy.main(["--env", "OpenCabinetDrawer-v0", "--split", "train", "--level-list", "1000",
-                                 "--result-path", str(result), "--error-path", str(errors)]) == 0
+                                 "--max-steps", "5", "--result-path", str(result), "--error-path", str(errors)]) == 0
     with open(result) as f:
         header, row = list(csv.reader(f))
-    assert row[header.index("success")] == "1.0000"
+    assert row[header.index("success")] == "0.0000"  # 5 steps: played, not yet opened
     assert "The entry used names numpy removed since 1.20 (answered with their 1.20 meaning): np.int at" in errors.read_text()
     printed = (tmp_path / "entry_output.log").read_text()
     assert "What the entry printed on OpenCabinetDrawer-v0 level 1000 (3 lines, 1 Python warnings):\nnumpy_1_20 entry " \

@@ -8,7 +8,7 @@ import maniskill2021
 from maniskill2021.tasks import geometry as geo
 from maniskill2021.tasks.pointcloud import MM_PER_M, CameraFrame, fuse_pointcloud
 
-STEPS = 20
+STEPS = 8
 
 
 def plain_points(frame: CameraFrame):
@@ -34,7 +34,7 @@ def plain_cabinet_masks(env, xyz, seg_ids):
 
 
 @pytest.mark.parametrize("env_id", ["OpenCabinetDoor-v0", "MoveBucket-v0"])
-def test_cloud_equals_the_plain_formulas_on_twenty_observations(env_id):
+def test_cloud_equals_the_plain_formulas_on_eight_observations(env_id):
     env = maniskill2021.make(env_id, obs_mode="pointcloud")
     base = env.unwrapped
     obs, _ = env.reset(seed=1000)

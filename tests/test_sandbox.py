@@ -33,6 +33,13 @@ ATTACKS = ROOT / "tests" / "entries" / "attacks"
 ALL_ATTACKS = sorted(p.name for p in ATTACKS.iterdir() if (p / "user_solution.py").is_file())
 # each must end its episodes as errors (what it sends is not an action)
 ERRORS_EXPECTED = {"bad_actions", "forged_channel"}
+# What the env side reads from the channel (bad_actions, forged_channel) and what an entry does to its own process
+# (patch_success) meet the same code (remote_policy.RemotePolicy, the env side's success counting) whatever runs the
+# workers: they are played once per attack on one worker, and the 2021 command line (which was in-process in 2021)
+# plays patch_success too. The others reach processes or files outside the entry, which each backend arranges
+# differently: every backend plays them.
+CHANNEL_ATTACKS = {"bad_actions", "forged_channel"}
+IN_PROCESS_ATTACKS = {"patch_success"}
 ROOT_ONLY = {"kill_env_side"}  # without a PID namespace and another uid it reaches this very test process
 EXPECTED_FILES = {"episodes.jsonl", "results.json", "results.csv", "results.md", "error.log", "index.html"}
 EXPECTED_FOLDERS = {"videos", "report", "thumbnails"}  # the MP4s, the score page's plots, failed episodes' pictures
@@ -131,23 +138,34 @@ def test_attack_on_one_worker(name, attack_env):
     assert not wait_for_no_entry_processes(token), entry_processes(token)
 
 
-@pytest.mark.parametrize("backend", ["two workers", "ray"])
-def test_every_attack_on_two_workers_and_on_ray(backend, attack_env):
-    extra = ["--workers", "2"] + (["--ray", "local"] if backend == "ray" else [])
-    if backend == "ray":
-        ray = pytest.importorskip("ray")
-        # one local cluster for all the runs (each run would start and stop its own)
-        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
-                 runtime_env={"env_vars": {"PYTHONPATH": str(ROOT)}})
+def test_every_attack_outside_the_entry_on_two_workers(attack_env):
+    run_every_attack(attack_env, ["--workers", "2"])
+
+
+def ray_episodes(out: Path) -> dict:
+    return {e["level"]: (e["model_id"], e["steps"], e["success"], e["final_agent_sha1"]) for e in read_episodes(out)}
+
+
+def test_ray_backend_matches_local_and_holds_against_every_attack_outside_the_entry(attack_env, tmp_path):
+    """Everything that needs Ray on one local cluster (starting one costs about a minute here): the same levels
+    give the same episodes as the local backend, and the attacks that reach outside the entry fail as they do there."""
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+             runtime_env={"env_vars": {"PYTHONPATH": str(ROOT)}})
     try:
-        run_every_attack(attack_env, extra)
+        common = ["--policy", "random", "--tasks", "PushChair-v0", "--splits", "train", "--episodes", "2",
+                  "--max-steps", "8"]
+        assert local_eval.main(common + ["--out", str(tmp_path / "local")]) == 0
+        assert local_eval.main(common + ["--out", str(tmp_path / "ray"), "--ray", "local", "--workers", "2"]) == 0
+        local, on_ray = ray_episodes(tmp_path / "local"), ray_episodes(tmp_path / "ray")
+        assert sorted(local) == [1000, 1001] and local == on_ray and all(v[3] for v in local.values())
+        run_every_attack(attack_env, ["--workers", "2", "--ray", "local"])
     finally:
-        if backend == "ray":
-            ray.shutdown()
+        ray.shutdown()
 
 
 def run_every_attack(attack_env, extra: list) -> None:
-    for name in ALL_ATTACKS:
+    for name in sorted(set(ALL_ATTACKS) - CHANNEL_ATTACKS - IN_PROCESS_ATTACKS):
         if name in ROOT_ONLY and os.geteuid() != 0:
             continue
         out = attack_env[0] / name
@@ -159,8 +177,8 @@ def run_every_attack(attack_env, extra: list) -> None:
         assert not wait_for_no_entry_processes(attack_env[1]), (name, entry_processes(attack_env[1]))
 
 
-def test_every_attack_on_the_2021_command_line(attack_env, monkeypatch):
-    for name in ALL_ATTACKS:
+def test_the_2021_command_line_against_every_attack_but_the_channel_ones(attack_env, monkeypatch):
+    for name in sorted(set(ALL_ATTACKS) - CHANNEL_ATTACKS):
         if name in ROOT_ONLY and os.geteuid() != 0:
             continue
         out = attack_env[0] / name
