@@ -10,15 +10,18 @@ from __future__ import annotations
 
 import importlib
 import pkgutil
+import sys
 from typing import Callable, Optional
 
 _failures: dict[str, str] = {}  # module -> why it did not import
-_tried: set[str] = set()
 
 
 def _try_import(name: str) -> bool:
-    if name not in _tried:
-        _tried.add(name)
+    # sys.modules, not a record of our own: the evaluator drops the kit's `submission` modules when an entry
+    # ships a package of that name, and a later import of the kit must register its policies again
+    if name in sys.modules:
+        return True
+    if name not in _failures:
         try:
             importlib.import_module(name)
         except Exception as err:  # recorded for the lookup that needs this module (see the module docstring)

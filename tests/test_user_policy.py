@@ -106,3 +106,17 @@ def test_invalid_action_from_the_policy_falls_back(scripted, monkeypatch):
     p = UserPolicy("MoveBucket-v0", policy=scripted)
     monkeypatch.setattr(p.impl, "act", lambda obs: np.zeros(5))
     assert p.act({}).shape == (22,) and p.fallbacks == 1
+
+
+def test_the_kits_policies_register_again_after_its_submission_modules_are_dropped():
+    """The evaluator drops the kit's `submission` modules when an entry ships a package of that name; importing the
+    kit again must find its policies again (registries are filled on import, not remembered)."""
+    import subprocess
+    import sys
+
+    code = ("import sys\nfrom submission.policies import policy_kind\npolicy_kind('hrm')\n"
+            "for m in [m for m in sys.modules if m == 'submission' or m.startswith('submission.')]:\n"
+            "    del sys.modules[m]\n"
+            "from submission.policies import policy_kind\nprint(policy_kind('hrm').name, policy_kind('ensemble').name)\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0 and proc.stdout.split() == ["hrm", "ensemble"], proc.stderr[-2000:]
