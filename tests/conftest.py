@@ -26,9 +26,3 @@ def writable_by_all(folder: Path) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     folder.chmod(0o777)
     return folder
-
-
-def pytest_collection_modifyitems(config, items):
-    """The slow tests (closed-loop episodes, command-line runs) first: spread over workers (`make test` runs
-    pytest-xdist), the long ones then start early instead of ending the run alone on one worker."""
-    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
