@@ -108,6 +108,7 @@ def test_invalid_action_from_the_policy_falls_back(scripted, monkeypatch):
     assert p.act({}).shape == (22,) and p.fallbacks == 1
 
 
+@pytest.mark.slow  # a fresh process that imports torch
 def test_the_kits_policies_register_again_after_its_submission_modules_are_dropped():
     """The evaluator drops the kit's `submission` modules when an entry ships a package of that name; importing the
     kit again must find its policies again (registries are filled on import, not remembered)."""
