@@ -10,17 +10,16 @@ from __future__ import annotations
 
 import importlib
 import pkgutil
-import sys
 from typing import Callable, Optional
 
 _failures: dict[str, str] = {}  # module -> why it did not import
 
 
 def _try_import(name: str) -> bool:
-    # sys.modules, not a record of our own: the evaluator drops the kit's `submission` modules when an entry
-    # ships a package of that name, and a later import of the kit must register its policies again
-    if name in sys.modules:
-        return True
+    # import_module even for a name in sys.modules: a module another thread is still executing is there before it
+    # has registered anything, and import_module waits for it to finish. And no record of our own of what was
+    # imported: the evaluator drops the kit's `submission` modules when an entry ships a package of that name,
+    # and a later import of the kit must register its policies again.
     if name not in _failures:
         try:
             importlib.import_module(name)

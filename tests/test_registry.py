@@ -83,3 +83,30 @@ def test_colour_markers_compare_in_the_colours_own_precision():
     assert cyan.mask(np.array([[0.2, 0.61, 0.9]])).tolist() == [True]
     with pytest.raises(ValueError, match="no colour marker"):
         colour_marker("PushChair", "cyan_ball")
+
+
+def test_a_lookup_during_another_threads_import_waits_for_its_registrations(tmp_path, monkeypatch):
+    """Two threads build envs at once: one is still executing a module (in sys.modules, not yet registered) when
+    the other's lookup walks the package. The lookup must come back with what the module registers."""
+    import sys
+    import threading
+    import time
+
+    from spec2021.plugins import import_package_modules
+
+    package = tmp_path / "slow_plugins"
+    package.mkdir()
+    (package / "__init__.py").write_text("REGISTERED = []\n")
+    (package / "slow.py").write_text("import time\nfrom . import REGISTERED\ntime.sleep(0.5)\nREGISTERED.append('slow')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    try:
+        first = threading.Thread(target=import_package_modules, args=("slow_plugins",))
+        first.start()
+        while "slow_plugins.slow" not in sys.modules:
+            time.sleep(0.01)
+        import_package_modules("slow_plugins")
+        assert sys.modules["slow_plugins"].REGISTERED == ["slow"]
+        first.join()
+    finally:
+        for name in ("slow_plugins", "slow_plugins.slow"):
+            sys.modules.pop(name, None)
