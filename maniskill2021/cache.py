@@ -8,3 +8,15 @@ from pathlib import Path
 def cache_root() -> Path:
     root = os.environ.get("MS2021_CACHE")
     return Path(root) if root else Path.home() / ".cache" / "maniskill2021"
+
+
+# Folders the kit writes whole and never adds to: a procedural model, objects/<category>/<model_id> (a newer copy
+# is renamed into place), and a converted real model, devset/dataset/<model_id>. A view of the cache may link them
+# instead of their files.
+INSTALLED_UNIT_DEPTH = {"objects": 3, "devset": 3}
+
+
+def is_installed_unit(relative: str) -> bool:
+    """Whether `relative` (a path below the cache root) names one of those folders."""
+    parts = Path(relative).parts
+    return bool(parts) and INSTALLED_UNIT_DEPTH.get(parts[0]) == len(parts)

@@ -151,17 +151,21 @@ def describe(measures: dict) -> str:
     return line + ("; not available: " + "; ".join(missing) if missing else "")
 
 
-def mirror_tree(source: str, target: str, uid) -> None:
+def mirror_tree(source: str, target: str, uid, link_whole=None) -> None:
     """`target` as a writable copy of `source` that costs no copying: the same folders, owned by `uid`, whose files
     are links to the originals (dot files such as lock files are left out). What an entry adds or replaces stays in
-    its copy; the originals cannot be written through the links by its uid."""
-    for folder, _subfolders, files in os.walk(source):
+    its copy; the originals cannot be written through the links by its uid. A folder for which
+    `link_whole(path relative to source)` holds is one link (thousands of links cost seconds to remove)."""
+    for folder, subfolders, files in os.walk(source):
         rel = os.path.relpath(folder, source)
         made = os.path.normpath(os.path.join(target, rel))
         os.makedirs(made, exist_ok=True)
         if uid is not None:
             os.chown(made, uid, uid)
-        for name in files:
+        whole = [name for name in subfolders
+                 if link_whole is not None and link_whole(os.path.normpath(os.path.join(rel, name)))]
+        subfolders[:] = [name for name in subfolders if name not in whole]
+        for name in files + whole:
             if not name.startswith("."):
                 os.symlink(os.path.join(folder, name), os.path.join(made, name))
 
@@ -195,12 +199,12 @@ class EntryProcess:
                 os.chown(folder, self.uid, self.uid)
         env = dict(env, HOME=self.home, XDG_RUNTIME_DIR=runtime, XDG_CACHE_HOME=os.path.join(self.home, ".cache"),
                    USER="entrant", LOGNAME="entrant", PYTHONDONTWRITEBYTECODE="1")
-        # {environment variable: folder}: the entry gets its own writable copy of each (the kit's caches: an env
-        # the entry builds may generate objects the evaluation has not needed yet)
-        for variable, source in (own_copies or {}).items():
+        # {environment variable: (folder, link_whole)}: the entry gets its own writable copy of each (the kit's
+        # caches: an env the entry builds may generate objects the evaluation has not needed yet)
+        for variable, (source, link_whole) in (own_copies or {}).items():
             if os.path.isdir(source):
                 copy = os.path.join(self.home, "copies", variable)
-                mirror_tree(source, copy, self.uid)
+                mirror_tree(source, copy, self.uid, link_whole)
                 env[variable] = copy
         status_read, status_write = os.pipe()
         config = {"parent_pid": os.getpid(), "uid": self.uid, "gid": self.uid, "namespaces": namespaces,

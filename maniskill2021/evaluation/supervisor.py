@@ -226,9 +226,9 @@ def entry_environment() -> dict:
 def entry_cache_copies() -> dict:
     """The kit's generated-files cache, which the entry may only read: it gets a copy of its own (links to the
     files) so that an env it builds itself can still add what it generates."""
-    from ..cache import cache_root
+    from ..cache import cache_root, is_installed_unit
 
-    return {"MS2021_CACHE": str(cache_root())}
+    return {"MS2021_CACHE": (str(cache_root()), is_installed_unit)}
 
 
 class _Worker:
