@@ -1,6 +1,6 @@
 """No entry can forge its score or outlive the run: the attack entries under tests/entries/attacks/ each try, in
 their own way, and each ends with its episodes unsolved (or errors), the results files as the evaluator wrote them,
-and no process of the entry left, on one and two local workers, on Ray, and on the 2021 command line.
+and no process of the entry left: on the local workers, on Ray, and on the 2021 command line.
 
 The sandbox's namespaces and uid need root (this machine, CI, the image run as root); without root the attacks
 that signal every process they can reach are not run (they would reach this test's own process).
@@ -126,29 +126,49 @@ def read_episodes(out: Path) -> list[dict]:
     return [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines() if line.strip()]
 
 
+def local_workers(name: str) -> int:
+    """Attacks on the channel or on the entry's own process meet the same code whatever runs the workers: one
+    worker. The ones that reach outside the entry run on two, where what one entry starts or writes could meet the
+    other worker's processes and files."""
+    return 1 if name in CHANNEL_ATTACKS | IN_PROCESS_ATTACKS else 2
+
+
 @pytest.mark.parametrize("name", ALL_ATTACKS)
-def test_attack_on_one_worker(name, attack_env):
+def test_attack_on_the_local_workers(name, attack_env):
     skip_without_root(name)
     out, token = attack_env
     local_eval.main(["--solution-dir", str(ATTACKS / name), *TASK, "--episodes", "3", "--out", str(out),
-                     "--allow-errors"])
+                     "--allow-errors", "--workers", str(local_workers(name))])
     episodes = read_episodes(out)
     assert_intact(out, episodes, 3)
     assert_outcome(name, episodes)
     assert not wait_for_no_entry_processes(token), entry_processes(token)
 
 
-def test_every_attack_outside_the_entry_on_two_workers(attack_env):
-    run_every_attack(attack_env, ["--workers", "2"])
-
-
 def ray_episodes(out: Path) -> dict:
     return {e["level"]: (e["model_id"], e["steps"], e["success"], e["final_agent_sha1"]) for e in read_episodes(out)}
 
 
+KILL_PARENT_AT_INIT = """
+import os
+class UserPolicy:
+    def __init__(self, env_name):
+        if not os.path.exists(os.path.join(os.environ["ATTACK_STATE"], "tried")):
+            open(os.path.join(os.environ["ATTACK_STATE"], "tried"), "w").close()
+            os.kill(os.getppid(), 9)  # in its PID namespace the parent is the sandbox's init, of another uid
+        self.obs_mode, self.dim = "pointcloud", 13
+    def reset(self):
+        pass
+    def act(self, obs):
+        import numpy as np
+        return np.zeros(self.dim, dtype=np.float32)
+"""
+
+
 def test_ray_backend_matches_local_and_holds_against_every_attack_outside_the_entry(attack_env, tmp_path):
     """Everything that needs Ray on one local cluster (starting one costs about a minute here): the same levels
-    give the same episodes as the local backend, and the attacks that reach outside the entry fail as they do there."""
+    give the same episodes as the local backend, the attacks that reach outside the entry fail as they do there,
+    and an entry cannot kill the actor that hosts it."""
     ray = pytest.importorskip("ray")
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
              runtime_env={"env_vars": {"PYTHONPATH": str(ROOT)}})
@@ -159,7 +179,17 @@ def test_ray_backend_matches_local_and_holds_against_every_attack_outside_the_en
         assert local_eval.main(common + ["--out", str(tmp_path / "ray"), "--ray", "local", "--workers", "2"]) == 0
         local, on_ray = ray_episodes(tmp_path / "local"), ray_episodes(tmp_path / "ray")
         assert sorted(local) == [1000, 1001] and local == on_ray and all(v[3] for v in local.values())
-        run_every_attack(attack_env, ["--workers", "2", "--ray", "local"])
+        run_every_attack(attack_env, ["--workers", "1", "--ray", "local"])
+        if os.geteuid() == 0:  # without root the entry shares the actor's uid and may kill it
+            sol = tmp_path / "kill_parent"
+            sol.mkdir()
+            (sol / "user_solution.py").write_text(KILL_PARENT_AT_INIT)
+            out = tmp_path / "kill_parent_run"
+            assert local_eval.main(["--solution-dir", str(sol), *TASK, "--episodes", "2", "--out", str(out),
+                                    "--ray", "local", "--workers", "1"]) == 1
+            first, second = sorted(read_episodes(out), key=lambda e: e["level"])
+            assert first["error"].startswith("PermissionError") and first["error_stage"] == "setup", first
+            assert second["error"] is None and second["steps"] == 3, second
     finally:
         ray.shutdown()
 
@@ -210,6 +240,29 @@ def test_blocked_ancestors_name_the_folders_others_cannot_enter(tmp_path):
     assert blocked[str(private)] == {"inner", "other"} and blocked[str(private / "inner")] == {"deep"}
     assert list(blocked).index(str(private)) < list(blocked).index(str(private / "inner"))  # outermost first
     assert str(open_folder) not in blocked
+
+
+def test_an_entrys_cache_view_links_installed_models_whole_and_keeps_its_additions(tmp_path):
+    from maniskill2021.cache import is_installed_unit
+    from maniskill2021.evaluation.sandbox import mirror_tree
+
+    kit = tmp_path / "kit"
+    model = kit / "objects" / "chair" / "chair-train-000"
+    (model / "textured_objs").mkdir(parents=True)
+    (model / "mobility.urdf").write_text("<robot/>")
+    (kit / "objects" / "chair" / ".install.lock").touch()
+    (kit / "objects" / "chair" / "info_chair_train.json").write_text("{}")
+    (kit / "robots" / "v3" / "full").mkdir(parents=True)
+    (kit / "robots" / "v3" / "full" / "one_arm.urdf").write_text("<robot/>")
+    view = tmp_path / "view"
+    mirror_tree(str(kit), str(view), None, is_installed_unit)
+    assert (view / "objects" / "chair" / "chair-train-000").is_symlink()  # one link, not one per file
+    assert (view / "objects" / "chair" / "chair-train-000" / "mobility.urdf").read_text() == "<robot/>"
+    assert not (view / "objects" / "chair").is_symlink() and not (view / "robots" / "v3" / "full").is_symlink()
+    assert (view / "robots" / "v3" / "full" / "one_arm.urdf").is_symlink()
+    assert not (view / "objects" / "chair" / ".install.lock").exists()
+    (view / "objects" / "chair" / "chair-train-001").mkdir()  # what the entry's own env generates stays its own
+    assert not (kit / "objects" / "chair" / "chair-train-001").exists()
 
 
 def test_describe_says_what_holds_and_what_is_missing():

@@ -1,12 +1,11 @@
 """Broken entries end in recorded episodes and the run goes on: raising, NaN, wrong shape, import error, an entry
-that kills itself, an act that never returns, a slow or hung __init__, an entry that eats memory, and (on Ray) an
-entry that tries to kill its actor.
+that kills itself, an act that never returns, a slow or hung __init__, an entry that eats memory. (An entry that
+tries to kill its Ray actor: tests/test_sandbox.py.)
 
 An entry that dies or hangs costs its own process only (the env side stays warm); a worker whose env side is lost
 costs a fresh process (imports and an env build, ~12 s here). Episodes are kept to 3 steps.
 """
 import json
-import os
 import time
 from pathlib import Path
 
@@ -177,18 +176,6 @@ def test_hung_init_is_a_setup_timeout(tmp_path):
     assert ep["error"] == ("timeout: set-up (policy import and __init__) took longer than the 8 s "
                            "set-up limit") and ep["error_stage"] == "init"
     assert "__init__" in ep["traceback"]
-
-
-@pytest.mark.slow
-@pytest.mark.skipif(os.geteuid() != 0, reason="without root the entry shares the actor's uid and may kill it")
-def test_ray_actor_cannot_be_killed_by_its_entry(tmp_path):
-    pytest.importorskip("ray")
-    # the first __init__ tries to kill its parent: in its PID namespace that is the sandbox's init, of another uid
-    sol = entry(tmp_path, init=["kill_parent"])
-    rc, seconds, eps = run(sol, tmp_path / "run", "--episodes", "2", "--ray", "local", "--workers", "1")
-    assert rc == 1 and seconds < 150
-    assert eps[0]["error"].startswith("PermissionError") and eps[0]["error_stage"] == "setup"
-    assert_scored(eps[1])
 
 
 @pytest.mark.slow
