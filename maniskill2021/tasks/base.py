@@ -45,6 +45,17 @@ SEG_ID_RANGE = 1 << 15
 AMBIENT_LIGHT = (0.3, 0.3, 0.3)
 POINT_LIGHTS = ((2, 2, 2), (2, -2, 2), (-2, 0, 2))
 DIRECTIONAL_LIGHTS = (((1, -1, -1), (0.3, 0.3, 0.3)), ((0, 0, -1), (1, 1, 1)))
+# {render device name: an empty render system}. SAPIEN frees its renderer's shared resources with the last render
+# system, and the next env to render makes them again: about 4 s of lavapipe work here (its shaders' BRDF table),
+# paid on every task switch of an evaluation worker and every env built after another was closed.
+_RENDERERS_KEPT: dict = {}
+
+
+def keep_renderer(device) -> None:
+    """Keep the renderer's shared resources on `device` for the life of this process."""
+    name = str(device)
+    if name not in _RENDERERS_KEPT:
+        _RENDERERS_KEPT[name] = sapien.render.RenderSystem(device)
 
 
 def add_2021_lights(scene) -> None:
@@ -141,6 +152,8 @@ class BaseEnv2021(BaseEnv):
         kwargs.setdefault("render_backend", "gpu" if torch.cuda.is_available() else "cpu")
         super().__init__(*args, robot_uids=agent_class(self.agent_layout.n_arms, simplified_robot_visuals, arm_dynamics),
                          obs_mode=MS3_OBS_MODE[obs_mode], reward_mode=reward_mode, sim_backend="physx_cpu", **kwargs)
+        if self._render_device is not None and self.scene.can_render():
+            keep_renderer(self._render_device)
 
     # ---- configuration -------------------------------------------------------------------------
     @property
