@@ -165,10 +165,10 @@ class UserPolicy:
 """
 
 
-def test_ray_backend_matches_local_and_holds_against_every_attack_outside_the_entry(attack_env, tmp_path):
+def test_ray_backend_matches_local_and_holds_against_the_attacks_on_processes(attack_env, tmp_path):
     """Everything that needs Ray on one local cluster (starting one costs about a minute here): the same levels
-    give the same episodes as the local backend, the attacks that reach outside the entry fail as they do there,
-    and an entry cannot kill the actor that hosts it."""
+    give the same episodes as the local backend, the attacks on processes fail as they do there, and an entry
+    cannot kill the actor that hosts it."""
     ray = pytest.importorskip("ray")
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
              runtime_env={"env_vars": {"PYTHONPATH": str(ROOT)}})
@@ -179,7 +179,7 @@ def test_ray_backend_matches_local_and_holds_against_every_attack_outside_the_en
         assert local_eval.main(common + ["--out", str(tmp_path / "ray"), "--ray", "local", "--workers", "2"]) == 0
         local, on_ray = ray_episodes(tmp_path / "local"), ray_episodes(tmp_path / "ray")
         assert sorted(local) == [1000, 1001] and local == on_ray and all(v[3] for v in local.values())
-        run_every_attack(attack_env, ["--workers", "1", "--ray", "local"])
+        run_every_attack(attack_env, ["--workers", "1", "--ray", "local"], RAY_ATTACKS)
         if os.geteuid() == 0:  # without root the entry shares the actor's uid and may kill it
             sol = tmp_path / "kill_parent"
             sol.mkdir()
@@ -194,8 +194,13 @@ def test_ray_backend_matches_local_and_holds_against_every_attack_outside_the_en
         ray.shutdown()
 
 
-def run_every_attack(attack_env, extra: list) -> None:
-    for name in sorted(set(ALL_ATTACKS) - CHANNEL_ATTACKS - IN_PROCESS_ATTACKS):
+# On Ray the entry's sandbox is started by the actor's own supervisor, the same code as on the local workers:
+# what differs is whose children the entry's processes are and what it may signal, the attacks that try both.
+RAY_ATTACKS = {"detached_process", "kill_env_side"}
+
+
+def run_every_attack(attack_env, extra: list, names=None) -> None:
+    for name in sorted(names or set(ALL_ATTACKS) - CHANNEL_ATTACKS - IN_PROCESS_ATTACKS):
         if name in ROOT_ONLY and os.geteuid() != 0:
             continue
         out = attack_env[0] / name

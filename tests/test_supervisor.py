@@ -201,6 +201,37 @@ def test_2021_command_line_reports_an_import_error(tmp_path, monkeypatch):
     assert errors.read_text().startswith("Error importing user policy: ImportError: deliberately broken entry")
 
 
+@pytest.mark.slow
+def test_a_warm_env_side_serves_the_next_run_with_the_same_episodes(tmp_path, monkeypatch):
+    from maniskill2021.evaluation import supervisor
+
+    def played(out):
+        return [(e["level"], e["model_id"], e["steps"], e["final_agent_sha1"]) for e in
+                sorted((json.loads(l) for l in (out / "episodes.jsonl").read_text().splitlines() if l.strip()),
+                       key=lambda e: e["level"])]
+
+    common = ["--policy", "random", "--tasks", "PushChair-v0", "--splits", "train", "--episodes", "2",
+              "--max-steps", "5"]
+    previous = supervisor._warm_limit[0]
+    supervisor.keep_env_sides_warm(0)  # a cold start first, whatever ran before in this process
+    try:
+        supervisor.keep_env_sides_warm(1)
+        assert local_eval.main(common + ["--out", str(tmp_path / "cold")]) == 0
+        [warm] = supervisor._warm_env_sides
+        assert local_eval.main(common + ["--out", str(tmp_path / "warm")]) == 0
+        assert supervisor._warm_env_sides == [warm] and warm.proc.poll() is None  # the same process served it
+        assert played(tmp_path / "warm") == played(tmp_path / "cold") and all(p[3] for p in played(tmp_path / "cold"))
+        # another start-up environment is not served by it: it is stopped, and a new env side starts
+        monkeypatch.setenv("MS2021_WARM_TEST_MARK", "1")
+        assert local_eval.main(common + ["--out", str(tmp_path / "other")]) == 0
+        [other] = supervisor._warm_env_sides
+        assert other is not warm and warm.proc.poll() is not None
+        assert played(tmp_path / "other") == played(tmp_path / "cold")
+    finally:
+        supervisor.keep_env_sides_warm(previous)
+    assert len(supervisor._warm_env_sides) <= previous
+
+
 # ---- pure parts ----
 
 def test_death_messages_name_the_signal_or_the_exit_code():

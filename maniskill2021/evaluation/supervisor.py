@@ -24,9 +24,16 @@ dump of where it was) and the env side goes on with a fresh entry; anywhere else
 An entry or worker that dies is buried. Either way its episode is recorded as a timeout or a crash, with the
 stage and step it reached. The entry's private writable memory is capped (`RLIMIT_DATA`, `Limits.memory_gb`):
 an entry that allocates without bound gets a MemoryError, which ends its episode as a crash and its process.
+
+A process that runs many evaluations (a sweep, a notebook, the test suite) may keep env sides warm between them
+(`keep_env_sides_warm`): a run that ends cleanly hands back its healthy env sides, and the next one takes them
+instead of starting new ones. Starting an env side costs about 13 CPU-seconds here (the simulator's imports and
+the renderer's first frame), more than a short run itself. A warm env side builds its envs anew for each run and
+gets a fresh entry; only the process is kept. Off unless asked for: a command line runs once.
 """
 from __future__ import annotations
 
+import atexit
 import json
 import os
 import pickle
@@ -56,6 +63,15 @@ ENTRY_STAGES = ("init", "act")  # the entry alone is working: a limit run out th
 ENV_SIDE_USER_VARIABLE = "MS2021_ENV_SIDE_USER"
 _env_side_announced: list = []
 STALE_ANSWER_S = 10.0  # after an entry was ended, its env side has this long to report the abandoned episode
+PARK_ANSWER_S = 10.0  # a warm env side closes its envs within this long, or it is stopped instead
+# Environment variables an env side's start-up may read (the interpreter, the renderer and its Vulkan driver,
+# torch, ManiSkill, the kit, the locale): a warm env side serves only runs whose values of these are the ones it
+# started with. It adopts the rest of each run's environment as it takes the run.
+STARTUP_VARIABLE_PREFIXES = ("PYTHON", "LD_", "PATH", "HOME", "TMPDIR", "LANG", "LC_", "XDG_", "DISPLAY", "VK_",
+                             "MESA", "LP_", "GALLIVM", "SAPIEN", "CUDA", "NVIDIA", "TORCH", "OMP_", "MKL", "KMP_",
+                             "OPENBLAS", "MS_", "MS2021_")
+_warm_env_sides: list = []  # parked `_Worker`s, each waiting for a run
+_warm_limit = [0]
 
 
 @dataclass(frozen=True)
@@ -231,6 +247,49 @@ def entry_cache_copies() -> dict:
     return {"MS2021_CACHE": (str(cache_root()), is_installed_unit)}
 
 
+def env_side_environment() -> tuple[dict, object]:
+    """(the env side's environment, the account it runs as or None)."""
+    # the env side never imports entry code: not from the PYTHONPATH that names an entry's folder (the 2021
+    # command line), not from the working directory (-P)
+    env = dict(os.environ, PYTHONPATH=str(REPO_ROOT))
+    user = env_side_user()
+    if user is not None:
+        env.update(HOME=user.pw_dir, USER=user.pw_name, LOGNAME=user.pw_name)
+    return env, user
+
+
+def startup_key(env: dict, user) -> tuple:
+    """What a warm env side must share with a run to serve it: interpreter, account, start-up variables."""
+    variables = tuple(sorted((k, v) for k, v in env.items() if k.startswith(STARTUP_VARIABLE_PREFIXES)))
+    return sys.executable, user.pw_uid if user is not None else None, variables
+
+
+def keep_env_sides_warm(count: int) -> None:
+    """Keep up to `count` env sides of ended runs for the next runs of this process (0: stop each run's own)."""
+    if count < 0:
+        raise ValueError(f"count must be 0 or more, got {count}")
+    _warm_limit[0] = count
+    while len(_warm_env_sides) > count:
+        _warm_env_sides.pop().stop()
+
+
+def _take_warm_env_side(settings: dict) -> Optional["_Worker"]:
+    env, user = env_side_environment()
+    key = startup_key(env, user)
+    for worker in list(_warm_env_sides):
+        _warm_env_sides.remove(worker)
+        if worker.key == key and worker.proc.poll() is None and worker.adopt(settings, env):
+            return worker
+        worker.stop()
+    return None
+
+
+@atexit.register
+def _stop_warm_env_sides() -> None:
+    while _warm_env_sides:
+        _warm_env_sides.pop().stop()
+
+
 class _Worker:
     """The parent's handle on one worker: its env-side process and socket, its entry's process, and what it last
     said it was doing."""
@@ -240,12 +299,8 @@ class _Worker:
         # where the child's faulthandler writes its stack: a file without a name, shared by descriptor, so
         # nothing is left on disk whoever dies first
         self.trace = tempfile.TemporaryFile()
-        # the env side never imports entry code: not from the PYTHONPATH that names an entry's folder (the 2021
-        # command line), not from the working directory (-P)
-        env = dict(os.environ, PYTHONPATH=str(REPO_ROOT))
-        user = env_side_user()
-        if user is not None:
-            env.update(HOME=user.pw_dir, USER=user.pw_name, LOGNAME=user.pw_name)
+        env, user = env_side_environment()
+        self.key = startup_key(env, user)
         self.proc = subprocess.Popen([sys.executable, "-P", "-c", _CHILD_COMMAND, str(child_end.fileno()), str(os.getpid())],
                                      pass_fds=(child_end.fileno(), self.trace.fileno()), stdin=subprocess.DEVNULL,
                                      env=env, **({"user": user.pw_uid, "group": user.pw_gid, "extra_groups": []}
@@ -265,6 +320,36 @@ class _Worker:
     @property
     def free(self) -> bool:
         return self.job is None and not self.retiring and self.stale_since is None
+
+    def park(self) -> bool:
+        """Hand this env side back warm: its entry ended, its envs closed. False if it did not answer in time."""
+        if not self.free or self.proc.poll() is not None:
+            return False
+        self.stop_entry()
+        self._send(("park",))
+        try:
+            if not self.conn.poll(PARK_ANSWER_S):
+                return False
+            return self.conn.recv() == ("parked",)
+        except (EOFError, OSError, pickle.UnpicklingError):
+            return False
+
+    def adopt(self, settings: dict, env: dict) -> bool:
+        """Take a new run (its settings, its environment) as a warm env side."""
+        self.settings = settings
+        self.job = self.env_key = self.entry = self.entry_trace = self.stale_since = None
+        self.retiring = False
+        try:
+            self.conn.send(("run", settings, env))
+        except OSError:
+            return False
+        return True
+
+    def stop(self) -> None:
+        """Ask the env side to exit, give it a moment, then make sure."""
+        self.ask_to_stop()
+        self.wait_or_kill(2.0)
+        self.discard()
 
     def start_entry(self) -> None:
         """A fresh entry process, its socket handed to the env side."""
@@ -473,8 +558,13 @@ class EpisodeSupervisor:
             raise
 
     def close(self, graceful: bool = True) -> None:
-        """Stop all workers: asked together and given a few seconds in all (`graceful`), or killed at once."""
+        """Stop all workers: asked together and given a few seconds in all (`graceful`), or killed at once. After
+        a graceful end, healthy env sides are kept warm instead, as many as `keep_env_sides_warm` allows."""
         if graceful:
+            for worker in list(self.workers):
+                if len(_warm_env_sides) < _warm_limit[0] and worker.park():
+                    _warm_env_sides.append(worker)
+                    self.workers.remove(worker)
             for worker in self.workers:
                 worker.ask_to_stop()
             deadline = time.monotonic() + 5.0
@@ -497,7 +587,7 @@ class EpisodeSupervisor:
             if queue and worker.free:
                 worker.assign(queue.pop(pick_job(queue, worker.env_key)), now)
         while queue and len(self.workers) < self.size:
-            worker = _Worker(self.settings)
+            worker = _take_warm_env_side(self.settings) or _Worker(self.settings)
             self.workers.append(worker)
             worker.assign(queue.pop(0), now)
 
@@ -610,6 +700,19 @@ def worker_main(fd: int, parent_pid: int) -> None:
             break
         if message is None:
             _exit_now()
+        if message[0] == "park":  # the run is over: wait warm for another
+            if link is not None:
+                link.close()
+                link = None
+            runner.close()
+            conn.send(("parked",))
+            continue
+        if message[0] == "run":  # a new run for this warm env side: its settings, its environment
+            _, settings, environment = message
+            os.environ.clear()
+            os.environ.update(environment)
+            runner = EpisodeJobRunner(settings["config"], load_policy=_no_entry_process)
+            continue
         if message[0] == "entry":
             if link is not None:
                 link.close()
