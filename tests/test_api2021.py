@@ -113,22 +113,28 @@ def test_every_2021_style_is_played_on_a_command_line():
     assert set(ON_LOCAL_EVAL) | set(ON_EVALUATE_POLICY) == set(ENTRIES_2021)
 
 
+# In this process, as the other evaluator tests: the entry runs in a process of its own either way, and a warm env
+# side serves these runs (tests/conftest.py).
 @pytest.mark.parametrize("entry", ON_LOCAL_EVAL)
 def test_2021_entry_runs_unchanged_on_local_eval(entry, tmp_path):
+    from tools import local_eval
+
     out = tmp_path / "run"
-    proc = run_python([ROOT / "tools" / "local_eval.py", "--solution-dir", ENTRIES / entry, "--tasks", "OpenCabinetDrawer-v0",
-                       "--splits", "test", "--episodes", "1", "--max-steps", "5", "--out", out], tmp_path)
-    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert local_eval.main(["--solution-dir", str(ENTRIES / entry), "--tasks", "OpenCabinetDrawer-v0", "--splits",
+                            "test", "--episodes", "1", "--max-steps", "5", "--out", str(out)]) == 0
     episodes = scores_of_local_eval(out)
     assert len(episodes) == 1 and episodes[0]["error"] is None, episodes[0].get("traceback")
     assert episodes[0]["steps"] == 5 and not episodes[0]["success"]
 
 
 @pytest.mark.parametrize("entry", ON_EVALUATE_POLICY)
-def test_2021_entry_runs_unchanged_on_evaluate_policy(entry, tmp_path):
-    proc = run_python([ROOT / "tools" / "evaluate_policy.py", "--env", "OpenCabinetDrawer-v0", "--split", "test",
-                       "--level-list", "2000", "--max-steps", "5"], tmp_path, pythonpath=ENTRIES / entry)
-    assert proc.returncode == 0, proc.stderr[-3000:]
+def test_2021_entry_runs_unchanged_on_evaluate_policy(entry, tmp_path, monkeypatch):
+    from tools import evaluate_policy
+
+    monkeypatch.chdir(tmp_path)  # where the 2021 command line writes its files by default
+    monkeypatch.setenv("PYTHONPATH", str(ENTRIES / entry))
+    assert evaluate_policy.main(["--env", "OpenCabinetDrawer-v0", "--split", "test", "--level-list", "2000",
+                                 "--max-steps", "5"]) == 0
     assert not (tmp_path / "error.log").exists(), (tmp_path / "error.log").read_text()
     with open(tmp_path / "eval_results.csv") as f:
         header, row = list(csv.reader(f))

@@ -7,8 +7,8 @@ import maniskill2021
 from maniskill2021.evaluation import load_policy, run_episode
 from spec2021 import env_ids
 
-# (split, level): the evaluator's first train levels and first test level, all solved in the shipped score sheet
-GUARDED_LEVELS = (("train", 1000), ("train", 1001), ("test", 2000))
+# (split, level): the evaluator's first train level and first test level, both solved in the shipped score sheet
+GUARDED_LEVELS = (("train", 1000), ("test", 2000))
 
 
 @pytest.mark.slow

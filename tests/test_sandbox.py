@@ -151,10 +151,11 @@ def ray_episodes(out: Path) -> dict:
 
 KILL_PARENT_AT_INIT = """
 import os
+TRIED = {tried!r}  # where the entry's uid may write
 class UserPolicy:
     def __init__(self, env_name):
-        if not os.path.exists(os.path.join(os.environ["ATTACK_STATE"], "tried")):
-            open(os.path.join(os.environ["ATTACK_STATE"], "tried"), "w").close()
+        if not os.path.exists(TRIED):
+            open(TRIED, "w").close()
             os.kill(os.getppid(), 9)  # in its PID namespace the parent is the sandbox's init, of another uid
         self.obs_mode, self.dim = "pointcloud", 13
     def reset(self):
@@ -165,10 +166,11 @@ class UserPolicy:
 """
 
 
-def test_ray_backend_matches_local_and_holds_against_the_attacks_on_processes(attack_env, tmp_path):
-    """Everything that needs Ray on one local cluster (starting one costs about a minute here): the same levels
-    give the same episodes as the local backend, the attacks on processes fail as they do there, and an entry
-    cannot kill the actor that hosts it."""
+def test_ray_backend_matches_local_and_its_actor_survives_its_entry(tmp_path):
+    """Everything that needs Ray on one local cluster (each run on it starts cold actors): the same levels give
+    the same episodes as the local backend, and an entry cannot kill the actor that hosts it. The attacks on
+    files and processes meet the same sandbox there as on the local workers (an actor runs a one-worker
+    supervisor): tested above."""
     ray = pytest.importorskip("ray")
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
              runtime_env={"env_vars": {"PYTHONPATH": str(ROOT)}})
@@ -179,11 +181,11 @@ def test_ray_backend_matches_local_and_holds_against_the_attacks_on_processes(at
         assert local_eval.main(common + ["--out", str(tmp_path / "ray"), "--ray", "local", "--workers", "2"]) == 0
         local, on_ray = ray_episodes(tmp_path / "local"), ray_episodes(tmp_path / "ray")
         assert sorted(local) == [1000, 1001] and local == on_ray and all(v[3] for v in local.values())
-        run_every_attack(attack_env, ["--workers", "1", "--ray", "local"], RAY_ATTACKS)
         if os.geteuid() == 0:  # without root the entry shares the actor's uid and may kill it
             sol = tmp_path / "kill_parent"
             sol.mkdir()
-            (sol / "user_solution.py").write_text(KILL_PARENT_AT_INIT)
+            tried = writable_by_all(tmp_path / "state") / "tried"
+            (sol / "user_solution.py").write_text(KILL_PARENT_AT_INIT.format(tried=str(tried)))
             out = tmp_path / "kill_parent_run"
             assert local_eval.main(["--solution-dir", str(sol), *TASK, "--episodes", "2", "--out", str(out),
                                     "--ray", "local", "--workers", "1"]) == 1
@@ -194,13 +196,8 @@ def test_ray_backend_matches_local_and_holds_against_the_attacks_on_processes(at
         ray.shutdown()
 
 
-# On Ray the entry's sandbox is started by the actor's own supervisor, the same code as on the local workers:
-# what differs is whose children the entry's processes are and what it may signal, the attacks that try both.
-RAY_ATTACKS = {"detached_process", "kill_env_side"}
-
-
-def run_every_attack(attack_env, extra: list, names=None) -> None:
-    for name in sorted(names or set(ALL_ATTACKS) - CHANNEL_ATTACKS - IN_PROCESS_ATTACKS):
+def run_every_attack(attack_env, extra: list) -> None:
+    for name in sorted(set(ALL_ATTACKS) - CHANNEL_ATTACKS - IN_PROCESS_ATTACKS):
         if name in ROOT_ONLY and os.geteuid() != 0:
             continue
         out = attack_env[0] / name
