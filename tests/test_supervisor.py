@@ -213,20 +213,19 @@ def test_a_warm_env_side_serves_the_next_run_with_the_same_episodes(tmp_path, mo
     common = ["--policy", "random", "--tasks", "PushChair-v0", "--splits", "train", "--episodes", "2",
               "--max-steps", "5"]
     previous = supervisor._warm_limit[0]
-    supervisor.keep_env_sides_warm(0)  # a cold start first, whatever ran before in this process
     try:
         supervisor.keep_env_sides_warm(1)
-        assert local_eval.main(common + ["--out", str(tmp_path / "cold")]) == 0
+        assert local_eval.main(common + ["--out", str(tmp_path / "first")]) == 0  # warm or cold: what ran before
         [warm] = supervisor._warm_env_sides
         assert local_eval.main(common + ["--out", str(tmp_path / "warm")]) == 0
         assert supervisor._warm_env_sides == [warm] and warm.proc.poll() is None  # the same process served it
-        assert played(tmp_path / "warm") == played(tmp_path / "cold") and all(p[3] for p in played(tmp_path / "cold"))
-        # another start-up environment is not served by it: it is stopped, and a new env side starts
+        # another start-up environment is not served by it: it is stopped, and a new env side starts cold
         monkeypatch.setenv("MS2021_WARM_TEST_MARK", "1")
-        assert local_eval.main(common + ["--out", str(tmp_path / "other")]) == 0
-        [other] = supervisor._warm_env_sides
-        assert other is not warm and warm.proc.poll() is not None
-        assert played(tmp_path / "other") == played(tmp_path / "cold")
+        assert local_eval.main(common + ["--out", str(tmp_path / "cold")]) == 0
+        [cold] = supervisor._warm_env_sides
+        assert cold is not warm and warm.proc.poll() is not None
+        assert played(tmp_path / "warm") == played(tmp_path / "cold") == played(tmp_path / "first")
+        assert all(p[3] for p in played(tmp_path / "cold"))
     finally:
         supervisor.keep_env_sides_warm(previous)
     assert len(supervisor._warm_env_sides) <= previous
