@@ -10,6 +10,10 @@ os.environ.setdefault("XDG_RUNTIME_DIR", os.path.join(tempfile.gettempdir(), f"x
 os.makedirs(os.environ["XDG_RUNTIME_DIR"], exist_ok=True)
 
 
+def pytest_collection_modifyitems(items):
+    items.sort(key=lambda item: item.get_closest_marker("long") is None)  # stable: the rest keep their order
+
+
 @pytest.fixture
 def open_tmp_path():
     """A temporary folder that every user may enter (pytest's tmp_path is private to this user): an entry run by the

@@ -15,6 +15,7 @@ def rss_mb() -> float:
     raise RuntimeError("no VmRSS")
 
 
+@pytest.mark.long
 def test_memory_bounded_over_100_object_switching_resets():
     env = maniskill2021.make("OpenCabinetDrawer-v0", obs_mode="pointcloud")
     try:

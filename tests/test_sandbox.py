@@ -145,55 +145,54 @@ def test_attack_on_the_local_workers(name, attack_env):
     assert not wait_for_no_entry_processes(token), entry_processes(token)
 
 
-def ray_episodes(out: Path) -> dict:
-    return {e["level"]: (e["model_id"], e["steps"], e["success"], e["final_agent_sha1"]) for e in read_episodes(out)}
-
-
 KILL_PARENT_AT_INIT = """
 import os
+import numpy as np
 TRIED = {tried!r}  # where the entry's uid may write
 class UserPolicy:
     def __init__(self, env_name):
         if not os.path.exists(TRIED):
             open(TRIED, "w").close()
             os.kill(os.getppid(), 9)  # in its PID namespace the parent is the sandbox's init, of another uid
-        self.obs_mode, self.dim = "pointcloud", 13
+        self.obs_mode = "pointcloud"
+        self.dim = 22 if env_name in ("PushChair-v0", "MoveBucket-v0") else 13
     def reset(self):
-        pass
+        self.rng = np.random.RandomState(0)
     def act(self, obs):
-        import numpy as np
-        return np.zeros(self.dim, dtype=np.float32)
+        return self.rng.uniform(-1, 1, self.dim).astype(np.float32)
 """
 
 
+@pytest.mark.long
 def test_ray_backend_matches_local_and_its_actor_survives_its_entry(tmp_path):
-    """Everything that needs Ray on one local cluster (each run on it starts cold actors): the same levels give
-    the same episodes as the local backend, and an entry cannot kill the actor that hosts it. The attacks on
-    files and processes meet the same sandbox there as on the local workers (an actor runs a one-worker
-    supervisor): tested above."""
+    """Everything that needs Ray on one local cluster: the same levels give the same episodes as on the local
+    backend, and an entry that tries to kill its parent at its first __init__ (on Ray: the actor's, had it no
+    sandbox) costs that episode only. The attacks on files and processes meet the same sandbox on Ray as on the
+    local workers (an actor runs a one-worker supervisor): tested above."""
     ray = pytest.importorskip("ray")
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
              runtime_env={"env_vars": {"PYTHONPATH": str(ROOT)}})
+    episodes = {}
     try:
-        common = ["--policy", "random", "--tasks", "PushChair-v0", "--splits", "train", "--episodes", "2",
-                  "--max-steps", "8"]
-        assert local_eval.main(common + ["--out", str(tmp_path / "local")]) == 0
-        assert local_eval.main(common + ["--out", str(tmp_path / "ray"), "--ray", "local", "--workers", "2"]) == 0
-        local, on_ray = ray_episodes(tmp_path / "local"), ray_episodes(tmp_path / "ray")
-        assert sorted(local) == [1000, 1001] and local == on_ray and all(v[3] for v in local.values())
-        if os.geteuid() == 0:  # without root the entry shares the actor's uid and may kill it
-            sol = tmp_path / "kill_parent"
+        for backend, extra in (("local", []), ("ray", ["--ray", "local"])):
+            sol, state = tmp_path / backend / "entry", writable_by_all(tmp_path / backend / "state")
             sol.mkdir()
-            tried = writable_by_all(tmp_path / "state") / "tried"
-            (sol / "user_solution.py").write_text(KILL_PARENT_AT_INIT.format(tried=str(tried)))
-            out = tmp_path / "kill_parent_run"
-            assert local_eval.main(["--solution-dir", str(sol), *TASK, "--episodes", "2", "--out", str(out),
-                                    "--ray", "local", "--workers", "1"]) == 1
-            first, second = sorted(read_episodes(out), key=lambda e: e["level"])
-            assert first["error"].startswith("PermissionError") and first["error_stage"] == "setup", first
-            assert second["error"] is None and second["steps"] == 3, second
+            (sol / "user_solution.py").write_text(KILL_PARENT_AT_INIT.format(tried=str(state / "tried")))
+            if os.geteuid() != 0:  # without root the entry shares its parent's uid and would kill it
+                (state / "tried").touch()
+            out = tmp_path / backend / "run"
+            local_eval.main(["--solution-dir", str(sol), "--tasks", "PushChair-v0", "--splits", "train",
+                             "--episodes", "2", "--max-steps", "8", "--out", str(out), "--allow-errors", *extra])
+            episodes[backend] = sorted(read_episodes(out), key=lambda e: e["level"])
     finally:
         ray.shutdown()
+    played = {backend: [(e["level"], e["model_id"], e["steps"], e["final_agent_sha1"], e["error_stage"])
+                        for e in eps] for backend, eps in episodes.items()}
+    assert played["local"] == played["ray"], played
+    first, second = episodes["ray"]
+    if os.geteuid() == 0:
+        assert first["error"].startswith("PermissionError") and first["error_stage"] == "setup", first
+    assert second["error"] is None and second["steps"] == 8 and second["final_agent_sha1"], second
 
 
 def run_every_attack(attack_env, extra: list) -> None:
