@@ -48,8 +48,11 @@ pictures: $(SETUP_STAMP)
 	done
 
 # Everything (CI): the linter, then every test, the closed-loop HRM score guards (marked slow) included, spread
-# over TEST_WORKERS processes (pytest-xdist; worksteal: an idle worker takes queued tests from a busy one).
-TEST_WORKERS ?= 2
+# over TEST_WORKERS processes (pytest-xdist; worksteal: an idle worker takes queued tests from a busy one). Three
+# on two cores: many tests wait on subprocesses and on deliberate time-outs, which a third process fills (measured
+# here: 2 -> 6 min 3 s, 3 -> 5 min 8 s, 4 -> 5 min 47 s). The inner loop is CPU-bound: FAST_TEST_WORKERS.
+TEST_WORKERS ?= 3
+FAST_TEST_WORKERS ?= 2
 test: $(SETUP_STAMP) $(VENV_2021_STAMP)
 	@mkdir -p $(XDG_RUNTIME_DIR)
 	$(PY) -m ruff check .
@@ -59,7 +62,7 @@ test: $(SETUP_STAMP) $(VENV_2021_STAMP)
 test-fast: $(SETUP_STAMP)
 	@mkdir -p $(XDG_RUNTIME_DIR)
 	$(PY) -m ruff check .
-	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist worksteal -m "not slow" tests
+	$(PY) -m pytest -q -n $(FAST_TEST_WORKERS) --dist worksteal -m "not slow" tests
 
 bench: $(SETUP_STAMP)
 	$(PY) benchmarks/env_speed.py
