@@ -63,8 +63,8 @@ class EnsemblePolicy:
         self.rng = np.random.RandomState(self.seed)
         # Per DT member, the IL features of the last `context` steps: each step computes one new feature row
         # instead of re-running the point network over the whole window.
-        self.feature_history = [None if kind.history(e["config"]) is None else deque(maxlen=kind.history(e["config"]))
-                                for kind, (e, _) in zip(self.kinds, self.members)]
+        lengths = [kind.history(e["config"]) for kind, (e, _) in zip(self.kinds, self.members)]
+        self.feature_history = [None if length is None else deque(maxlen=length) for length in lengths]
         self.ensemble.reset()
 
     def act(self, obs) -> np.ndarray:
