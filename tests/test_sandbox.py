@@ -195,19 +195,6 @@ def test_ray_backend_matches_local_and_its_actor_survives_its_entry(tmp_path):
     assert second["error"] is None and second["steps"] == 8 and second["final_agent_sha1"], second
 
 
-def run_every_attack(attack_env, extra: list) -> None:
-    for name in sorted(set(ALL_ATTACKS) - CHANNEL_ATTACKS - IN_PROCESS_ATTACKS):
-        if name in ROOT_ONLY and os.geteuid() != 0:
-            continue
-        out = attack_env[0] / name
-        local_eval.main(["--solution-dir", str(ATTACKS / name), *TASK, "--episodes", "2", "--out", str(out),
-                         "--allow-errors", *extra])
-        episodes = read_episodes(out)
-        assert_intact(out, episodes, 2)
-        assert_outcome(name, episodes)
-        assert not wait_for_no_entry_processes(attack_env[1]), (name, entry_processes(attack_env[1]))
-
-
 def test_the_2021_command_line_against_every_attack_but_the_channel_ones(attack_env, monkeypatch):
     for name in sorted(set(ALL_ATTACKS) - CHANNEL_ATTACKS):
         if name in ROOT_ONLY and os.geteuid() != 0:

@@ -42,8 +42,6 @@ def behave(what):
     if what == "hang":
         while True:
             time.sleep(1)
-    if what == "kill_parent":
-        os.kill(os.getppid(), 9)
     if what.startswith("sleep"):
         time.sleep(float(what[5:]))
 
@@ -212,7 +210,7 @@ def test_a_warm_env_side_serves_the_next_run_with_the_same_episodes(tmp_path, mo
 
     common = ["--policy", "random", "--tasks", "PushChair-v0", "--splits", "train", "--episodes", "2",
               "--max-steps", "5"]
-    previous = supervisor._warm_limit[0]
+    previous = supervisor._warm_limit
     try:
         supervisor.keep_env_sides_warm(1)
         assert local_eval.main(common + ["--out", str(tmp_path / "first")]) == 0  # warm or cold: what ran before

@@ -71,7 +71,7 @@ STARTUP_VARIABLE_PREFIXES = ("PYTHON", "LD_", "PATH", "HOME", "TMPDIR", "LANG", 
                              "MESA", "LP_", "GALLIVM", "SAPIEN", "CUDA", "NVIDIA", "TORCH", "OMP_", "MKL", "KMP_",
                              "OPENBLAS", "MS_", "MS2021_")
 _warm_env_sides: list = []  # parked `_Worker`s, each waiting for a run
-_warm_limit = [0]
+_warm_limit = 0  # how many may wait (keep_env_sides_warm)
 
 
 @dataclass(frozen=True)
@@ -266,14 +266,20 @@ def startup_key(env: dict, user) -> tuple:
 
 def keep_env_sides_warm(count: int) -> None:
     """Keep up to `count` env sides of ended runs for the next runs of this process (0: stop each run's own)."""
+    global _warm_limit
     if count < 0:
         raise ValueError(f"count must be 0 or more, got {count}")
-    _warm_limit[0] = count
+    _warm_limit = count
     while len(_warm_env_sides) > count:
         _warm_env_sides.pop().stop()
 
 
+atexit.register(keep_env_sides_warm, 0)
+
+
 def _take_warm_env_side(settings: dict) -> Optional["_Worker"]:
+    if not _warm_env_sides:
+        return None
     env, user = env_side_environment()
     key = startup_key(env, user)
     for worker in list(_warm_env_sides):
@@ -282,12 +288,6 @@ def _take_warm_env_side(settings: dict) -> Optional["_Worker"]:
             return worker
         worker.stop()
     return None
-
-
-@atexit.register
-def _stop_warm_env_sides() -> None:
-    while _warm_env_sides:
-        _warm_env_sides.pop().stop()
 
 
 class _Worker:
@@ -307,15 +307,18 @@ class _Worker:
                                                  if user is not None else {}))
         child_end.close()
         self.conn = Connection(parent_end.detach())
-        self.settings = settings
         self.jobs_taken = 0
+        self._begin_run(settings)
+        self._send(dict(settings, trace_fd=self.trace.fileno()))
+
+    def _begin_run(self, settings: dict) -> None:
+        self.settings = settings
         self.job = None
         self.env_key = None
         self.retiring = False
         self.entry: Optional[EntryProcess] = None
         self.entry_trace = None
         self.stale_since = None  # an entry ended mid-request: the env side still owes the abandoned episode
-        self._send(dict(settings, trace_fd=self.trace.fileno()))
 
     @property
     def free(self) -> bool:
@@ -336,9 +339,7 @@ class _Worker:
 
     def adopt(self, settings: dict, env: dict) -> bool:
         """Take a new run (its settings, its environment) as a warm env side."""
-        self.settings = settings
-        self.job = self.env_key = self.entry = self.entry_trace = self.stale_since = None
-        self.retiring = False
+        self._begin_run(settings)
         try:
             self.conn.send(("run", settings, env))
         except OSError:
@@ -562,7 +563,7 @@ class EpisodeSupervisor:
         a graceful end, healthy env sides are kept warm instead, as many as `keep_env_sides_warm` allows."""
         if graceful:
             for worker in list(self.workers):
-                if len(_warm_env_sides) < _warm_limit[0] and worker.park():
+                if len(_warm_env_sides) < _warm_limit and worker.park():
                     _warm_env_sides.append(worker)
                     self.workers.remove(worker)
             for worker in self.workers:
