@@ -35,7 +35,7 @@ def writable_by_all(folder: Path) -> Path:
 @pytest.fixture(autouse=True, scope="session")
 def warm_env_sides():
     """Each test process runs dozens of short evaluations: it keeps two env sides warm between them, as a sweep
-    would (`keep_env_sides_warm`), instead of paying a simulator start (~13 CPU-seconds) for each. Cold starts are
+    would (`keep_env_sides_warm`), instead of paying a simulator start (~5 CPU-seconds) for each. Cold starts are
     still what each process's first run, every command line run in a subprocess, every replaced worker and
     tests/test_supervisor.py's warm-side test see."""
     from maniskill2021.evaluation.supervisor import keep_env_sides_warm

@@ -52,3 +52,29 @@ def test_cloud_equals_the_plain_formulas_on_eight_observations(env_id):
         assert np.array_equal(fuse_pointcloud(frames, base._point_masks)["seg"], masks)
         obs, *_ = env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
     env.close()
+
+
+def observed_bytes(env_id: str, steps: int) -> list[bytes]:
+    """Each step's point cloud and video frame, as bytes, on a fixed level and fixed random actions."""
+    env = maniskill2021.make(env_id, obs_mode="pointcloud", render_mode="rgb_array")
+    obs, _ = env.reset(seed=1000)
+    rng = np.random.RandomState(0)
+    seen = []
+    for _ in range(steps):
+        cloud = obs["pointcloud"]
+        seen.append(b"".join(np.ascontiguousarray(cloud[k]).tobytes() for k in ("xyz", "rgb", "seg"))
+                    + np.asarray(env.unwrapped.render()).tobytes())
+        obs, *_ = env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
+    env.close()
+    return seen
+
+
+@pytest.mark.slow  # SAPIEN's own table costs ~9 CPU-seconds to make
+@pytest.mark.parametrize("env_id", ["OpenCabinetDrawer-v0", "MoveBucket-v0"])
+def test_the_kits_1x1_brdf_table_gives_the_pictures_of_sapiens_own(env_id, monkeypatch):
+    from maniskill2021.tasks import base
+
+    monkeypatch.setattr(base, "SUPPLY_BRDF_TABLE", False)
+    with_sapiens_table = observed_bytes(env_id, 4)
+    monkeypatch.setattr(base, "SUPPLY_BRDF_TABLE", True)
+    assert observed_bytes(env_id, 4) == with_sapiens_table

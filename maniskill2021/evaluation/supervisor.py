@@ -27,8 +27,8 @@ an entry that allocates without bound gets a MemoryError, which ends its episode
 
 A process that runs many evaluations (a sweep, a notebook, the test suite) may keep env sides warm between them
 (`keep_env_sides_warm`): a run that ends cleanly hands back its healthy env sides, and the next one takes them
-instead of starting new ones. Starting an env side costs about 13 CPU-seconds here (the simulator's imports and
-the renderer's first frame), more than a short run itself. A warm env side builds its envs anew for each run and
+instead of starting new ones. Starting an env side costs about 5 CPU-seconds here (mostly the simulator's
+imports), more than a short run itself. A warm env side builds its envs anew for each run and
 gets a fresh entry; only the process is kept. Off unless asked for: a command line runs once.
 """
 from __future__ import annotations

@@ -46,9 +46,29 @@ AMBIENT_LIGHT = (0.3, 0.3, 0.3)
 POINT_LIGHTS = ((2, 2, 2), (2, -2, 2), (-2, 0, 2))
 DIRECTIONAL_LIGHTS = (((1, -1, -1), (0.3, 0.3, 0.3)), ((0, 0, -1), (1, 1, 1)))
 # {render device name: an empty render system}. SAPIEN frees its renderer's shared resources with the last render
-# system, and the next env to render makes them again: about 4 s of lavapipe work here (its shaders' BRDF table),
-# paid on every task switch of an evaluation worker and every env built after another was closed.
+# system, and the next env to render makes them again (~0.15 s here), paid on every task switch of an evaluation
+# worker and every env built after another was closed.
 _RENDERERS_KEPT: dict = {}
+
+# SAPIEN's shaders light a surface by its lights plus (environment map) x (a BRDF table). The kit's scenes have no
+# environment map: SAPIEN samples its default cubemap, all zeros, so the table's values never reach a pixel. Yet
+# SAPIEN computes its default 512x512 table for the first camera of each process: about 9 CPU-seconds of lavapipe
+# work, more than the rest of an env's start. A 1x1 table in its place gives the same pictures bit for bit
+# (tests/test_pointcloud.py checks it against SAPIEN's own table).
+SUPPLY_BRDF_TABLE = True
+_BRDF_TABLES: dict = {}  # {render device name: the 1x1 table}
+
+
+def supply_brdf_table(scene, cameras, device) -> None:
+    """Give `cameras` (RenderCameraComponents of `scene`, a ManiSkill scene) a 1x1 BRDF table, so that SAPIEN never
+    computes its own; only while no sub-scene has an environment map, the one case where the table matters."""
+    if not SUPPLY_BRDF_TABLE or any(sub.render_system.cubemap is not None for sub in scene.sub_scenes):
+        return
+    name = str(device)
+    if name not in _BRDF_TABLES:  # made on first use: a texture made before the scene's render system has no device
+        _BRDF_TABLES[name] = sapien.render.RenderTexture(np.zeros((1, 1, 4), np.float32), 2, "R32G32B32A32Sfloat")
+    for camera in cameras:
+        camera.set_texture("BRDFLUT", _BRDF_TABLES[name])
 
 
 def keep_renderer(device) -> None:
@@ -215,6 +235,9 @@ class BaseEnv2021(BaseEnv):
         self._robot_lut = np.zeros(SEG_ID_RANGE, dtype=bool)  # id -> is-robot; entity ids are int16 in the texture
         self._robot_lut[self._robot_ids] = True
         self._cameras = [self._sensors[f"robot_{i + 1}"].camera._render_cameras[0] for i in range(len(CAMERA_QUATERNIONS))]
+        if self._render_device is not None and self.scene.can_render():
+            video_cameras = [c for cam in self._human_render_cameras.values() for c in cam.camera._render_cameras]
+            supply_brdf_table(self.scene, self._cameras + video_cameras, self._render_device)
         self._after_task_reconfigure()
 
     def _after_task_reconfigure(self) -> None:
