@@ -50,7 +50,8 @@ pictures: $(SETUP_STAMP)
 # Everything (CI): the linter, then every test, the closed-loop HRM score guards (marked slow) included, spread
 # over TEST_WORKERS processes (pytest-xdist; worksteal: an idle worker takes queued tests from a busy one). Three
 # on two cores: many tests wait on subprocesses and on deliberate time-outs, which a third process fills (measured
-# here: 2 -> 6 min 3 s, 3 -> 5 min 42 s; later 3 -> 5 min 8 s, 4 -> 5 min 47 s). The inner loop is CPU-bound.
+# here: 2 -> 6 min 3 s, 3 -> 5 min 42 s; later 3 -> 5 min 8 s, 4 -> 5 min 47 s; now about 4 min on 3). The inner
+# loop is CPU-bound.
 TEST_WORKERS ?= 3
 FAST_TEST_WORKERS ?= 2
 test: $(SETUP_STAMP) $(VENV_2021_STAMP)

@@ -207,12 +207,15 @@ def test_get_model_reuses_cache_and_writes_info(cache):
     assert info["bucket-train-001"] == model.info
 
 
+CONCURRENT_MODEL = ("OpenCabinetDoor", "test", "door-test-002")  # the cheapest to build: the test is of the locking
+
+
 def _generate_concurrently(cache, n_threads):
     errors = []
 
     def worker():
         try:
-            get_model("PushChair", "test", "chair-test-002", cache_dir=cache)
+            get_model(*CONCURRENT_MODEL, cache_dir=cache)
         except Exception as exc:  # pragma: no cover - reported below
             errors.append(exc)
 
@@ -226,15 +229,15 @@ def _generate_concurrently(cache, n_threads):
 
 @pytest.mark.parametrize("stale_copy_first", [False, True])
 def test_concurrent_generation_is_safe(tmp_path, stale_copy_first):
-    model_dir = tmp_path / "chair" / "chair-test-002"
+    model_dir = tmp_path / "cabinet_door" / "door-test-002"
     for _ in range(3):
         if stale_copy_first:
-            get_model("PushChair", "test", "chair-test-002", cache_dir=tmp_path)
+            get_model(*CONCURRENT_MODEL, cache_dir=tmp_path)
             (model_dir / procedural.META_NAME).write_text("{}")  # every writer must now replace the copy
         else:
             shutil.rmtree(tmp_path, ignore_errors=True)
         assert not _generate_concurrently(tmp_path, n_threads=6)
-        leftovers = [p.name for p in (tmp_path / "chair").iterdir()
+        leftovers = [p.name for p in model_dir.parent.iterdir()
                      if p.name.startswith(".") and p.name != ".install.lock"]
         assert not leftovers
         assert (model_dir / "mobility.urdf").exists()
