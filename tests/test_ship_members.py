@@ -5,7 +5,7 @@ import shutil
 import pytest
 
 from submission.learned.checkpoints import WEIGHTS_DIR, WeightsError, members_for, read_manifest
-from submission.learned.probe import PROBE_FILE
+from submission.learned.probe import PROBE_FILE, PROBE_STEPS
 from tools.ship_members import ship
 
 
@@ -23,9 +23,10 @@ def folders(tmp_path):
     return shipped, trained
 
 
-def test_shipping_replaces_the_tasks_members_and_records_new_probes(folders):
+def test_shipping_replaces_the_tasks_members_and_records_only_its_probes(folders):
     shipped, trained = folders
-    (shipped / PROBE_FILE).write_text("{}")
+    recorded = {"OpenCabinetDrawer": {"ensemble": [[0.25]]}}  # stands for another task's probes, recorded elsewhere
+    (shipped / PROBE_FILE).write_text(json.dumps(recorded))
     before = sorted(m["file"] for m in members_for("OpenCabinetDoor", shipped))
     names = ship(trained, "OpenCabinetDoor-v0", shipped)
     assert names == [f.replace("_s0", "_s1") for f in before] and len(names) == len(before) >= 2
@@ -33,8 +34,9 @@ def test_shipping_replaces_the_tasks_members_and_records_new_probes(folders):
     assert sorted(door) == names and not any((shipped / f).exists() for f in before)
     assert {m["task"] for m in read_manifest(shipped)["members"]} == {"OpenCabinetDoor", "OpenCabinetDrawer",
                                                                        "PushChair", "MoveBucket"}
-    assert set(json.loads((shipped / PROBE_FILE).read_text())) == {"OpenCabinetDoor", "OpenCabinetDrawer",
-                                                                   "PushChair", "MoveBucket"}
+    probes = json.loads((shipped / PROBE_FILE).read_text())
+    assert probes["OpenCabinetDrawer"] == recorded["OpenCabinetDrawer"], "another task's probes were recomputed"
+    assert set(probes["OpenCabinetDoor"]) >= {"il", "ensemble"} and len(probes["OpenCabinetDoor"]["ensemble"]) == PROBE_STEPS
 
 
 def test_a_corrupt_member_is_refused_before_anything_changes(folders):

@@ -5,8 +5,8 @@
     python tools/ship_members.py --from /scratch/weights --task ENV_ID --keep-old     # add them beside the old ones
 
 The files are copied and checked against their sha256; the task's entries in weights/manifest.json are replaced
-(the old files of the task are deleted unless --keep-old), and weights/probe_actions.json is recorded again,
-since the shipped actions of the task have changed. The members must load and act (a broken file is refused
+(the old files of the task are deleted unless --keep-old), and the task's entry in weights/probe_actions.json is
+recorded again, since its shipped actions have changed (the other tasks' entries stay as recorded). The members must load and act (a broken file is refused
 before anything in weights/ changes).
 """
 from __future__ import annotations
@@ -23,7 +23,7 @@ from submission.learned.checkpoints import MANIFEST, WEIGHTS_DIR, WeightsError, 
 
 def ship(source: Path, task: str, weights_dir: Path = WEIGHTS_DIR, keep_old: bool = False) -> list[str]:
     from submission.learned.ensemble import EnsemblePolicy
-    from submission.learned.probe import PROBE_FILE, all_probes
+    from submission.learned.probe import record_task_probes
 
     task = task_name(task)
     new = members_for(task, source)
@@ -44,7 +44,7 @@ def ship(source: Path, task: str, weights_dir: Path = WEIGHTS_DIR, keep_old: boo
         for entry in old:
             if entry["file"] not in names:
                 (weights_dir / entry["file"]).unlink(missing_ok=True)
-    (weights_dir / PROBE_FILE).write_text(json.dumps(all_probes(weights_dir), indent=1) + "\n")
+    record_task_probes(task, weights_dir)
     return sorted(names)
 
 

@@ -46,14 +46,24 @@ def probe_actions(task: str, kinds, weights_dir: Path = WEIGHTS_DIR) -> list[lis
     return [policy.members_action(probe_observation(task, step)).tolist() for step in range(PROBE_STEPS)]
 
 
+def task_probes(task: str, weights_dir: Path = WEIGHTS_DIR) -> dict:
+    kinds_present = {m["kind"] for m in members_for(task, weights_dir)}
+    # a policy is probed when the task has its members (the ensemble: any member at all)
+    return {name: probe_actions(task, kinds, weights_dir) for name, kinds in probed_policies().items()
+            if kinds_present and set(kinds or ()) <= kinds_present}
+
+
 def all_probes(weights_dir: Path = WEIGHTS_DIR) -> dict:
-    out = {}
-    for task in TASKS:
-        kinds_present = {m["kind"] for m in members_for(task, weights_dir)}
-        # a policy is probed when the task has its members (the ensemble: any member at all)
-        out[task] = {name: probe_actions(task, kinds, weights_dir) for name, kinds in probed_policies().items()
-                     if kinds_present and set(kinds or ()) <= kinds_present}
-    return out
+    return {task: task_probes(task, weights_dir) for task in TASKS}
+
+
+def record_task_probes(task: str, weights_dir: Path = WEIGHTS_DIR) -> None:
+    """Record one task's probes again and keep the other tasks' as they were recorded: recomputing unchanged members
+    can come back an ULP off on another machine, and that churn would hide which task's actions really changed."""
+    path = weights_dir / PROBE_FILE
+    probes = json.loads(path.read_text()) if path.exists() else {}
+    probes[task] = task_probes(task, weights_dir)
+    path.write_text(json.dumps(probes, indent=1) + "\n")
 
 
 def main(argv=None) -> int:
