@@ -1,6 +1,7 @@
 #!/bin/bash
 # The shipped weights of one task, from nothing, as its recipe (weights/recipes/<ENV_ID>.json) says:
-# HRM demos on train objects (point samples recorded during the rollouts) -> each member in recipe order
+# HRM demos on train objects (point samples recorded during the rollouts; a set may be of another task with the
+# same observations and actions, e.g. drawer demos for a door member) -> each member in recipe order
 # (the IL net, then the DT that starts from it) -> weights/ + manifest entries.
 #   bash scripts/train_weights.sh ENV_ID        # a registered env id: `python -m spec2021` lists them
 # Every stage resumes: demos skip the levels already tried, training continues from runs/<member>/training_state.pt.
@@ -18,7 +19,7 @@ WEIGHTS_OUT=${WEIGHTS_OUT:-weights}
 # on all of their samples (train_policy.py's default --data).
 $PY tools/train_policy.py --recipe "$RECIPE" --demo-sets | while read -r demo_args; do
   # shellcheck disable=SC2086  # one argument per word: the recipe's paths hold no spaces
-  $PY tools/generate_demos.py --env "$ENV_ID" $demo_args --workers "$WORKERS" < /dev/null
+  $PY tools/generate_demos.py $demo_args --workers "$WORKERS" < /dev/null  # demo_args start with the set's --env
 done
 for member in $($PY -c "import json; print(' '.join(m['file'] for m in json.load(open('$RECIPE'))['members']))"); do
   $PY tools/train_policy.py --recipe "$RECIPE" --member "$member" --out-dir "$WEIGHTS_OUT" \

@@ -37,6 +37,7 @@ from .tasks import (
                      env_ids,
                      leaderboard_order,
                      register_task,
+                     shares_observations_and_actions,
                      task_masks,
                      task_name,
                      task_spec,
@@ -48,4 +49,5 @@ __all__ = ["ARM_JOINT_SPEED", "ARM_JOINTS", "ARM_SIDES", "BASE_LINEAR_SPEED", "B
            "ENV_STEP_HZ", "MAX_EPISODE_STEPS", "SINGLE_ARM_ACTION", "SINGLE_ARM_AGENT", "ActionLayout", "AgentLayout",
            "TaskSpec", "ColourMarker", "TASKS", "CABINET_MASKS", "MOBILE_MASKS", "ROBOT_MASK",
            "UNMASKED", "action_layout", "agent_layout", "colour_marker", "env_ids", "leaderboard_order", "register_task",
+           "shares_observations_and_actions",
            "task_masks", "task_name", "task_spec", "unregister_task"]

@@ -103,6 +103,13 @@ def task_name(name_or_env_id: str) -> str:
     return task_spec(name_or_env_id).name
 
 
+def shares_observations_and_actions(a: str, b: str) -> bool:
+    """Whether a policy of task a reads task b's observations and writes its actions unchanged (the same arms,
+    masks, target points and colour markers): e.g. the door and the drawer, so one may learn from the other's demos."""
+    sa, sb = task_spec(a), task_spec(b)
+    return (sa.arms, sa.masks, sa.target_points, sa.colour_markers) == (sb.arms, sb.masks, sb.target_points, sb.colour_markers)
+
+
 def env_ids() -> tuple[str, ...]:
     """Every registered env id, in registry order."""
     return tuple(spec.env_id for spec in TASKS.values())

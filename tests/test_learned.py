@@ -137,6 +137,14 @@ def test_samples_from_several_files_keep_episodes_apart(tmp_path):
         f.attrs["env_id"] = "OpenCabinetDrawer-v0"
     with pytest.raises(ValueError, match="different tasks"):
         _training.load_samples([a, b])
+    # a door member may learn from drawer demos (the same observations and actions), never from PushChair's
+    mixed = _training.load_samples([a, b], as_task="OpenCabinetDoor")
+    assert mixed.env_id == "OpenCabinetDoor-v0" and len(mixed) == len(both)
+    assert _training.load_samples([a, b], as_task="OpenCabinetDrawer-v0").env_id == "OpenCabinetDrawer-v0"
+    with h5py.File(b, "a") as f:
+        f.attrs["env_id"] = "PushChair-v0"
+    with pytest.raises(ValueError, match=r"observations or actions differ from OpenCabinetDoor.*PushChair-v0"):
+        _training.load_samples([a, b], as_task="OpenCabinetDoor")
 
 
 def test_shipped_weights_act_as_recorded_for_every_task():

@@ -95,11 +95,33 @@ def test_a_members_digest_covers_its_demos_its_entry_and_the_members_it_starts_f
 
 def test_demo_sets_become_generate_demos_arguments_and_bad_sets_are_refused():
     first, second = demo_sets(RECIPE)
-    assert demo_arguments(first) == "--out demos/a --episodes 10 --level-base 5000 --noise 0.0 --arm-dynamics 2021"
-    assert demo_arguments(second).endswith("--noise 0.05 --arm-dynamics 2021 --object-draws 30-299")
+    assert demo_arguments(first, RECIPE["env_id"]) == ("--env PushChair-v0 --out demos/a --episodes 10 --level-base 5000 "
+                                                       "--noise 0.0 --arm-dynamics 2021")
+    assert demo_arguments(second, RECIPE["env_id"]).endswith("--noise 0.05 --arm-dynamics 2021 --object-draws 30-299")
     with pytest.raises(SystemExit, match="unknown keys"):
         demo_sets(changed(("demos", 0, "objects"), "partnet"))
     with pytest.raises(SystemExit, match="share levels"):
         demo_sets(changed(("demos", 1, "level_base"), 5005))
     with pytest.raises(SystemExit, match="no member"):
         recipe_digest(RECIPE, "c_il.pt")
+
+
+def test_a_demo_set_may_be_of_another_task_with_the_same_observations_and_actions():
+    door = {"env_id": "OpenCabinetDoor-v0",
+            "demos": [{"out": "demos/door", "episodes": 10, "level_base": 5000, "noise": 0.0},
+                      {"out": "demos/drawer", "episodes": 10, "level_base": 7000, "noise": 0.0, "env": "OpenCabinetDrawer"}],
+            "members": [{"file": "d_il.pt", "kind": "il"}]}
+    own, drawer = demo_sets(door)
+    assert demo_arguments(own, door["env_id"]).startswith("--env OpenCabinetDoor-v0 --out demos/door ")
+    assert demo_arguments(drawer, door["env_id"]).startswith("--env OpenCabinetDrawer-v0 --out demos/drawer ")
+    digest = recipe_digest(door, "d_il.pt")
+    assert recipe_digest(dict(door, demos=door["demos"][:1]), "d_il.pt") != digest
+    # naming the recipe's own task is the same recipe as leaving it out
+    named = copy.deepcopy(door)
+    named["demos"][0]["env"] = "OpenCabinetDoor-v0"
+    assert recipe_digest(named, "d_il.pt") == digest
+    for env, error in (("PushChair-v0", "observations or actions differ"), ("OpenFridge-v0", "unknown task")):
+        bad = copy.deepcopy(door)
+        bad["demos"][1]["env"] = env
+        with pytest.raises(SystemExit, match=error):
+            demo_sets(bad)

@@ -106,6 +106,11 @@ DEMO_SET_DEFAULTS = {"arm_dynamics": "2021", "object_draws": None, "learner": No
 """What a recipe's demo set may leave out: demos on the 2021 robot, on the train split's own models (else
 "object_draws": [first, last] of the train split's generator schedule), driven by the HRM (else "learner": a
 weights folder whose IL members drive while the HRM labels, a DAgger round, with "beta" its share of steps)."""
+DEMO_SET_ENV = "env"
+"""Optional: the env id whose task makes the set (its train objects, its HRM) when it is not the recipe's own, a task
+that shares the recipe task's observations and actions (the drawer's knobs for a door member). Left out, or naming
+the recipe's own task, it is the recipe's task; it is kept out of DEMO_SET_DEFAULTS so that recipes without it keep
+their digests."""
 
 
 def demo_sets(recipe: dict) -> list[dict]:
@@ -115,9 +120,10 @@ def demo_sets(recipe: dict) -> list[dict]:
     sets = recipe["demos"]
     if isinstance(sets, dict):
         sets = [dict(sets, out=f"demos/{recipe['env_id']}")]
+    sets = [_without_own_env(s, recipe["env_id"]) for s in sets]
     for s in sets:
         missing = DEMO_SET_KEYS - set(s)
-        unknown = set(s) - DEMO_SET_KEYS - set(DEMO_SET_DEFAULTS)
+        unknown = set(s) - DEMO_SET_KEYS - set(DEMO_SET_DEFAULTS) - {DEMO_SET_ENV}
         if missing or unknown:
             raise SystemExit(f"recipe {recipe['env_id']}: a demo set lacks {sorted(missing)} / has unknown keys "
                              f"{sorted(unknown)}: {s}")
@@ -127,10 +133,30 @@ def demo_sets(recipe: dict) -> list[dict]:
     return [{**DEMO_SET_DEFAULTS, **s} for s in sets]
 
 
-def demo_arguments(demo_set: dict) -> str:
-    """tools/generate_demos.py's arguments (after --env) that make one demo set."""
-    args = [f"--out {demo_set['out']}", f"--episodes {demo_set['episodes']}", f"--level-base {demo_set['level_base']}",
-            f"--noise {demo_set['noise']}", f"--arm-dynamics {demo_set['arm_dynamics']}"]
+def _without_own_env(demo_set: dict, env_id: str) -> dict:
+    """The set with its "env" checked, and dropped where it names the recipe's own task."""
+    from spec2021 import shares_observations_and_actions, task_spec
+
+    if DEMO_SET_ENV not in demo_set:
+        return demo_set
+    try:
+        other = task_spec(demo_set[DEMO_SET_ENV]).env_id
+    except ValueError as err:
+        raise SystemExit(f"recipe {env_id}: demo set {demo_set.get('out')}: {err}") from None
+    if other == task_spec(env_id).env_id:
+        return {k: v for k, v in demo_set.items() if k != DEMO_SET_ENV}
+    if not shares_observations_and_actions(other, env_id):
+        raise SystemExit(f"recipe {env_id}: demo set {demo_set.get('out')} is of {other}, whose observations or "
+                         f"actions differ from {env_id}'s")
+    return dict(demo_set, **{DEMO_SET_ENV: other})
+
+
+def demo_arguments(demo_set: dict, env_id: str) -> str:
+    """tools/generate_demos.py's arguments that make one demo set of recipe task env_id (its own task's, or another's
+    that the set names)."""
+    args = [f"--env {demo_set.get(DEMO_SET_ENV, env_id)}", f"--out {demo_set['out']}", f"--episodes {demo_set['episodes']}",
+            f"--level-base {demo_set['level_base']}", f"--noise {demo_set['noise']}",
+            f"--arm-dynamics {demo_set['arm_dynamics']}"]
     if demo_set["object_draws"]:
         first, last = demo_set["object_draws"]
         args.append(f"--object-draws {first}-{last}")
@@ -230,9 +256,10 @@ def train(recipe_path: Path, name: str, data_paths: list[Path], out_dir: Path, r
     env_id = recipe["env_id"]
     torch.manual_seed(settings.seed)
     rng = np.random.RandomState(settings.seed)
-    samples = load_samples(data_paths)
-    if samples.env_id != env_id:
-        raise SystemExit(f"{data_paths} hold {samples.env_id} samples; the recipe is for {env_id}")
+    try:
+        samples = load_samples(data_paths, as_task=env_id)
+    except ValueError as err:
+        raise SystemExit(f"the recipe is for {env_id}: {err}") from None
     from submission.learned.action_codec import PlanSpace
 
     kind_name = member["kind"]
@@ -331,7 +358,8 @@ def main(argv=None) -> int:
     p.add_argument("--demo-sets", action="store_true",
                    help="print tools/generate_demos.py's arguments for each demo set of the recipe (one per line) and exit")
     p.add_argument("--data", type=Path, nargs="+", default=None,
-                   help="samples.h5 file(s) of the recipe's task (default: those of the recipe's demo sets)")
+                   help="samples.h5 file(s) of the recipe's task, or of tasks sharing its observations and actions "
+                        "(default: those of the recipe's demo sets)")
     p.add_argument("--out-dir", type=Path, default=ROOT / "weights")
     p.add_argument("--run-dir", type=Path, default=None, help="default runs/<member stem>")
     p.add_argument("--name", default=None, help="write the checkpoint under this file name (ablations)")
@@ -348,7 +376,7 @@ def main(argv=None) -> int:
     recipe = json.loads(args.recipe.read_text())
     if args.demo_sets:
         for s in demo_sets(recipe):
-            print(demo_arguments(s))
+            print(demo_arguments(s, recipe["env_id"]))
         return 0
     if not args.member:
         p.error("--member is required")

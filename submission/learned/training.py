@@ -16,6 +16,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from spec2021 import shares_observations_and_actions, task_spec
+
 from ..friction import FRICTIONLESS_ROBOT
 
 FIELDS = ("xyz", "rgb", "seg", "valid", "agent")
@@ -162,9 +164,13 @@ def slide_object(xyz: torch.Tensor, seg: torch.Tensor, valid: torch.Tensor, fixe
     return torch.where(move.unsqueeze(-1), xyz + shift[:, None], xyz)
 
 
-def load_samples(paths) -> Samples:
+def load_samples(paths, as_task: str | None = None) -> Samples:
     """One or more sample files of one task in memory (e.g. clean and DART demos, DAgger rounds); episode ids are
-    renumbered so they stay distinct across files. The digest fingerprints the files as stored."""
+    renumbered so they stay distinct across files. The digest fingerprints the files as stored.
+
+    With `as_task`, files of other tasks join when that task's policy reads their observations and writes their
+    actions unchanged (spec2021.shares_observations_and_actions: e.g. drawer demos for a door member), and the
+    samples are that task's."""
     import h5py
 
     paths = [Path(paths)] if isinstance(paths, (str, Path)) else [Path(p) for p in paths]
@@ -180,8 +186,11 @@ def load_samples(paths) -> Samples:
             h.update(np.ascontiguousarray(part[k]).tobytes()[:1 << 20])  # a content fingerprint, bounded cost
             h.update(str(part[k].shape).encode())
         parts.append(part)
-    if len(set(env_ids)) > 1:
+    if as_task is None and len(set(env_ids)) > 1:
         raise ValueError(f"sample files of different tasks: {dict(zip(map(str, paths), env_ids))}")
+    foreign = {str(p): e for p, e in zip(paths, env_ids) if as_task and not shares_observations_and_actions(e, as_task)}
+    if foreign:
+        raise ValueError(f"sample files of tasks whose observations or actions differ from {as_task}'s: {foreign}")
     if len(set(robots)) > 1:
         raise ValueError(f"sample files of different robots (arm_dynamics): {dict(zip(map(str, paths), robots))}")
     offset = 0
@@ -189,7 +198,7 @@ def load_samples(paths) -> Samples:
         part["episode"] = part["episode"].astype(np.int64) + offset
         offset = int(part["episode"].max()) + 1 if len(part["episode"]) else offset
     arrays = {k: np.concatenate([part[k] for part in parts]) for k in parts[0]}
-    return Samples(arrays, env_ids[0], h.hexdigest(), robots[0])
+    return Samples(arrays, task_spec(as_task).env_id if as_task else env_ids[0], h.hexdigest(), robots[0])
 
 
 def split_episodes(episode: np.ndarray, val_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
