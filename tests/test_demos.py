@@ -106,3 +106,13 @@ def test_demo_objects_and_robot_are_recorded_and_a_resume_must_keep_them(tmp_pat
     for other in (dict(object_draws=None), dict(object_draws="30-59", arm_dynamics="mani_skill3")):
         with pytest.raises(SystemExit, match="resume with the same values"):
             generate_demos.generate(args(tmp_path, convert=False, **other))
+
+
+def test_results_finishing_in_any_order_are_written_in_level_order():
+    levels = [5003, 5001, 5002, 5007]
+    finished = [{"level": lv} for lv in (5002, 5007, 5003, 5001)]  # as two workers might hand them back
+    assert [r["level"] for r in generate_demos.in_job_order(iter(finished), levels, lambda r: r["level"])] == levels
+    lost = generate_demos.in_job_order(iter(finished[:3]), levels, lambda r: r["level"])
+    assert next(lost) == {"level": 5003}
+    with pytest.raises(RuntimeError, match="no result for job 5001"):
+        list(lost)

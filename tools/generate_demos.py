@@ -140,7 +140,7 @@ def load_learner(env_id: str, learner_dir):
 
 def map_jobs(fn, jobs: list, args):
     """fn over jobs on the backend both stages share: Ray (--ray), worker processes (--workers N) or in-process;
-    results come as they finish."""
+    results come as they finish (in_job_order puts them back in order)."""
     if args.ray:
         from maniskill2021.evaluation.ray_backend import map_on_ray
 
@@ -148,6 +148,21 @@ def map_jobs(fn, jobs: list, args):
     if args.workers > 1:
         return mp.get_context("spawn").Pool(args.workers).imap_unordered(fn, jobs)
     return map(fn, jobs)
+
+
+def in_job_order(results, order: list, key_of):
+    """Results that arrive as their jobs finish (worker processes, Ray), yielded in `order` (of `key_of(result)`):
+    episode ids and sample rows are then written in level order whichever worker finished first, so a demo set,
+    and the members trained on it, do not depend on the number of workers. Results held back for an earlier job
+    are lost if the run stops; the resumed run makes them again."""
+    waiting, position = {}, 0
+    for result in results:
+        waiting[key_of(result)] = result
+        while position < len(order) and order[position] in waiting:
+            yield waiting.pop(order[position])
+            position += 1
+    if position < len(order):
+        raise RuntimeError(f"no result for job {order[position]!r} ({len(waiting)} later results held back)")
 
 
 def check_levels(level_base: int, episodes: int) -> None:
@@ -209,7 +224,7 @@ def generate(args) -> None:
 
         index["env_info"]["env_kwargs"]["model_ids"] = procedural.draw_model_ids(args.env, "train", *draws)
     jobs = [(args.env, lv, args.policy, args.noise, learner, args.beta, args.samples, world) for lv in levels]
-    results = map_jobs(rollout, jobs, args)
+    results = in_job_order(map_jobs(rollout, jobs, args), levels, lambda r: r["level"])
     samples = SampleFile(args.out / "samples.h5", args.env, world[1]) if args.samples else None
     start = time.perf_counter()
     with h5py.File(h5_path, "a") as h5:
@@ -366,7 +381,8 @@ def convert(args) -> None:
     try:
         todo = [ep for ep in index["episodes"] if ep["episode_id"] not in out.done]
         jobs = [(args.env, args.out, ep, world) for ep in todo]
-        for r in tqdm(map_jobs(replay, jobs, args), total=len(jobs), desc=f"replay {args.env}"):
+        replayed = in_job_order(map_jobs(replay, jobs, args), [ep["episode_id"] for ep in todo], lambda r: r["episode_id"])
+        for r in tqdm(replayed, total=len(jobs), desc=f"replay {args.env}"):
             out.add(r["episode_id"], r["arrays"], r["max_dev"])
         n, done, max_dev = out.rows, len(out.done), float(out.f.attrs.get("max_agent_deviation", 0.0))
     finally:
