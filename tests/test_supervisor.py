@@ -13,7 +13,7 @@ import pytest
 from conftest import writable_by_all
 
 from maniskill2021.evaluation.report import problems, problems_text, summarize
-from maniskill2021.evaluation.supervisor import Limits, death_message, pick_job, where
+from maniskill2021.evaluation.supervisor import Limits, death_message, entry_environment, pick_job, where
 from tools import evaluate_policy, local_eval
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -268,3 +268,11 @@ def test_problems_count_each_kind_and_keep_the_first_by_level():
     assert text.splitlines()[0] == "PushChair-v0/test: 2 errored, 1 crashed, 1 timed out of 5 episodes"
     assert "first crashed (level 2003): worker died: signal 9" in text
     assert problems([ep(2000)]) == {}
+
+
+def test_a_relative_weights_folder_reaches_the_entry_as_an_absolute_path(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("MS2021_WEIGHTS", "cand")  # the entry runs in a folder of its own
+    assert entry_environment()["MS2021_WEIGHTS"] == str(tmp_path / "cand")
+    monkeypatch.delenv("MS2021_WEIGHTS")
+    assert "MS2021_WEIGHTS" not in entry_environment()

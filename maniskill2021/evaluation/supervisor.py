@@ -228,8 +228,14 @@ def env_side_user():
     return user
 
 
+# Variables that name a folder: the entry runs in a folder of its own, so a relative one is made absolute against
+# the folder the evaluator was started from (`MS2021_WEIGHTS=cand python tools/local_eval.py ...`).
+FOLDER_VARIABLES = ("MS2021_WEIGHTS", "MS_ASSET_DIR")
+
+
 def entry_environment() -> dict:
     env = {k: v for k, v in os.environ.items() if k != ENV_SIDE_USER_VARIABLE}
+    env.update({k: os.path.abspath(env[k]) for k in FOLDER_VARIABLES if env.get(k)})
     env["PYTHONPATH"] = os.pathsep.join([str(REPO_ROOT)] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
     from ..cache import cache_root
 
