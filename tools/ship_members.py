@@ -6,8 +6,8 @@
 
 The files are copied and checked against their sha256; the task's entries in weights/manifest.json are replaced
 (the old files of the task are deleted unless --keep-old), and the task's entry in weights/probe_actions.json is
-recorded again, since its shipped actions have changed (the other tasks' entries stay as recorded). The members must load and act (a broken file is refused
-before anything in weights/ changes).
+recorded again, since its shipped actions have changed (the other tasks' entries stay as recorded). The members
+must load and act (a broken file is refused before anything in weights/ changes).
 """
 from __future__ import annotations
 
