@@ -19,7 +19,7 @@ ENV = "OpenCabinetDoor-v0"  # no dynamic actors: the case ManiSkill 3.0.1's own 
 def args(out: Path, convert: bool, **kw) -> argparse.Namespace:
     base = dict(env=ENV, episodes=1, policy="hrm", out=out, workers=1, ray=None, convert=convert, noise=0.0,
                 level_base=generate_demos.DEMO_LEVEL_BASE, learner=None, beta=0.0, samples=True, object_draws=None,
-                arm_dynamics="2021")
+                arm_dynamics="2021", target_styles=None)
     return argparse.Namespace(**{**base, **kw})
 
 
@@ -116,3 +116,17 @@ def test_results_finishing_in_any_order_are_written_in_level_order():
     assert next(lost) == {"level": 5003}
     with pytest.raises(RuntimeError, match="no result for job 5001"):
         list(lost)
+
+
+def test_levels_whose_target_has_another_handle_style_are_tried_but_not_rolled_out(tmp_path):
+    # knobs are held out of the door's train split, so no door demo level has a knob target
+    generate_demos.generate(args(tmp_path, convert=False, episodes=2, target_styles="knob"))
+    index = json.loads((tmp_path / "trajectories.json").read_text())
+    assert index["tried_levels"] == [5000, 5001] and index["episodes"] == [] and index["target_styles"] == ["knob"]
+    with pytest.raises(SystemExit, match="resume with the same value"):
+        generate_demos.generate(args(tmp_path, convert=False, episodes=3, target_styles="bar_h"))
+    assert generate_demos.checked_target_styles(ENV, " knob,bar_h ") == ["bar_h", "knob"]
+    with pytest.raises(SystemExit, match="unknown handle style"):
+        generate_demos.checked_target_styles(ENV, "doorknob")
+    with pytest.raises(SystemExit, match="have none"):
+        generate_demos.checked_target_styles("PushChair-v0", "knob")

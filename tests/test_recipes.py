@@ -125,3 +125,16 @@ def test_a_demo_set_may_be_of_another_task_with_the_same_observations_and_action
         bad["demos"][1]["env"] = env
         with pytest.raises(SystemExit, match=error):
             demo_sets(bad)
+
+
+def test_a_demo_set_may_keep_only_targets_of_some_handle_styles():
+    door = {"env_id": "OpenCabinetDoor-v0",
+            "demos": [{"out": "demos/knobs", "episodes": 40, "level_base": 7200, "noise": 0.0,
+                       "env": "OpenCabinetDrawer-v0", "target_styles": ["knob"]}],
+            "members": [{"file": "d_il.pt", "kind": "il"}]}
+    (knobs,) = demo_sets(door)
+    assert demo_arguments(knobs, door["env_id"]).endswith("--arm-dynamics 2021 --target-styles knob")
+    every_style = copy.deepcopy(door)
+    del every_style["demos"][0]["target_styles"]
+    assert recipe_digest(every_style, "d_il.pt") != recipe_digest(door, "d_il.pt")
+    assert "--target-styles" not in demo_arguments(demo_sets(every_style)[0], door["env_id"])

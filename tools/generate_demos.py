@@ -53,7 +53,7 @@ def rollout(job: tuple) -> dict:
     expert's own action is kept as the label: the demos then show how the expert recovers from the small
     deviations a learned policy makes, instead of only the expert's own narrow path.
     """
-    env_id, level, policy_kind, noise, learner_dir, beta, with_samples, world = job
+    env_id, level, policy_kind, noise, learner_dir, beta, with_samples, world, target_styles = job
     from maniskill2021.evaluation import load_policy
     from spec2021 import action_layout
 
@@ -70,6 +70,9 @@ def rollout(job: tuple) -> dict:
     if learner is not None:
         learner.reset()
     obs, info = env.reset(seed=level)
+    if target_styles and base.target_handle_style not in target_styles:
+        return {"level": level, "model_id": info["model_id"], "actions": np.zeros((0, 0), np.float32),
+                "skipped_style": base.target_handle_style}
     states, actions, labels, agents, success = [base.get_state().numpy()[0]], [], [], [obs["agent"]], []
     done, terminated, truncated = False, False, False
     noise_rng = np.random.RandomState(level)
@@ -187,6 +190,22 @@ def demo_draws(text: str | None) -> list[int] | None:
         raise SystemExit(str(err)) from None
 
 
+def checked_target_styles(env_id: str, text: str | None) -> list[str] | None:
+    """--target-styles as a sorted list of handle styles, for tasks whose target has a handle (the cabinets)."""
+    if not text:
+        return None
+    from maniskill2021.objects.handles import HANDLE_STYLES
+    from spec2021 import task_spec
+
+    styles = sorted({style.strip() for style in text.split(",") if style.strip()})
+    unknown = [style for style in styles if style not in HANDLE_STYLES]
+    if unknown:
+        raise SystemExit(f"--target-styles: unknown handle style(s) {unknown}; known: {', '.join(HANDLE_STYLES)}")
+    if "handle" not in task_spec(env_id).masks:
+        raise SystemExit(f"--target-styles selects targets by their handle; {env_id}'s have none")
+    return styles
+
+
 def load_index(path: Path, env_id: str) -> dict:
     if path.exists():
         return json.loads(path.read_text())
@@ -208,7 +227,9 @@ def generate(args) -> None:
     tried = set(index["tried_levels"])
     levels = [args.level_base + i for i in range(args.episodes) if args.level_base + i not in tried]
     learner = None if args.learner is None else str(args.learner)
-    for key, value in (("noise", args.noise), ("learner", learner), ("beta", args.beta if learner else None)):
+    target_styles = checked_target_styles(args.env, args.target_styles)
+    for key, value in (("noise", args.noise), ("learner", learner), ("beta", args.beta if learner else None),
+                       ("target_styles", target_styles)):
         if index.get(key, value) != value:
             raise SystemExit(f"{index_path} was made with --{key} {index[key]}; resume with the same value")
         index[key] = value
@@ -223,7 +244,8 @@ def generate(args) -> None:
         from maniskill2021.objects import procedural
 
         index["env_info"]["env_kwargs"]["model_ids"] = procedural.draw_model_ids(args.env, "train", *draws)
-    jobs = [(args.env, lv, args.policy, args.noise, learner, args.beta, args.samples, world) for lv in levels]
+    jobs = [(args.env, lv, args.policy, args.noise, learner, args.beta, args.samples, world, target_styles)
+            for lv in levels]
     results = in_job_order(map_jobs(rollout, jobs, args), levels, lambda r: r["level"])
     samples = SampleFile(args.out / "samples.h5", args.env, world[1]) if args.samples else None
     start = time.perf_counter()
@@ -412,6 +434,9 @@ def main(argv=None) -> int:
     p.add_argument("--arm-dynamics", default=DEFAULT_ARM_DYNAMICS, choices=ARM_DYNAMICS,
                    help="the robot the demos are made on (mani_skill3: the robot without the 2021 masses and joint "
                         "friction, that older members were trained on)")
+    p.add_argument("--target-styles", default=None, metavar="STYLE[,STYLE]",
+                   help="cabinet tasks: keep only levels whose target handle has one of these styles (the others "
+                        "count as tried, not rolled out); models that do not record their handle styles never match")
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--ray", default=None, metavar="ADDRESS")
     p.add_argument("--no-samples", dest="samples", action="store_false",

@@ -111,6 +111,9 @@ DEMO_SET_ENV = "env"
 that shares the recipe task's observations and actions (the drawer's knobs for a door member). Left out, or naming
 the recipe's own task, it is the recipe's task; it is kept out of DEMO_SET_DEFAULTS so that recipes without it keep
 their digests."""
+DEMO_SET_TARGET_STYLES = "target_styles"
+"""Optional, cabinet tasks: the handle styles a set's targets must have (levels with others are skipped), to give a
+style more demos than its share of the train objects; kept out of DEMO_SET_DEFAULTS like "env"."""
 
 
 def demo_sets(recipe: dict) -> list[dict]:
@@ -123,7 +126,7 @@ def demo_sets(recipe: dict) -> list[dict]:
     sets = [_without_own_env(s, recipe["env_id"]) for s in sets]
     for s in sets:
         missing = DEMO_SET_KEYS - set(s)
-        unknown = set(s) - DEMO_SET_KEYS - set(DEMO_SET_DEFAULTS) - {DEMO_SET_ENV}
+        unknown = set(s) - DEMO_SET_KEYS - set(DEMO_SET_DEFAULTS) - {DEMO_SET_ENV, DEMO_SET_TARGET_STYLES}
         if missing or unknown:
             raise SystemExit(f"recipe {recipe['env_id']}: a demo set lacks {sorted(missing)} / has unknown keys "
                              f"{sorted(unknown)}: {s}")
@@ -162,6 +165,8 @@ def demo_arguments(demo_set: dict, env_id: str) -> str:
         args.append(f"--object-draws {first}-{last}")
     if demo_set["learner"]:
         args.append(f"--learner {demo_set['learner']} --beta {demo_set['beta']}")
+    if demo_set.get(DEMO_SET_TARGET_STYLES):
+        args.append(f"--target-styles {','.join(demo_set[DEMO_SET_TARGET_STYLES])}")
     return " ".join(args)
 
 

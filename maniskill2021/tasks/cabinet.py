@@ -116,11 +116,22 @@ class OpenCabinetEnv(BaseEnv2021):
         base_xy = PLACEMENT_CENTER + dist * np.array([math.cos(theta), math.sin(theta)])
         return base_xy, theta - math.pi + perturb
 
+    def _fronts(self) -> tuple[dict, str]:
+        """The model's record of each moving front by its URDF link name, and the prefix the simulator puts before
+        those names (the scene and articulation; the root link is "base")."""
+        info = self._model.info
+        fronts = {entry["link"]: entry for entry in info.get("target_links", []) + info.get("other_links", [])}
+        return fronts, self._cab.links[0].name.removesuffix("base")
+
+    @property
+    def target_handle_style(self) -> str | None:
+        """The target's handle style as its model records it (procedural models); None where the model does not."""
+        fronts, prefix = self._fronts()
+        return fronts.get(self.target_link.name.removeprefix(prefix), {}).get("handle_style")
+
     def _drawer_above_target(self):
         """The drawer whose handle is the nearest one above the target's, roughly in line with it; or None."""
-        fronts = {entry["link"]: entry for entry in self._model.info["target_links"] + self._model.info["other_links"]}
-        # the simulator's names carry the scene and articulation as a prefix of the URDF's; the root link is "base"
-        prefix = self._cab.links[0].name.removesuffix("base")
+        fronts, prefix = self._fronts()
         target = fronts.get(self.target_link.name.removeprefix(prefix))
         if target is None:
             return None
