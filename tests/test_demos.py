@@ -130,3 +130,25 @@ def test_levels_whose_target_has_another_handle_style_are_tried_but_not_rolled_o
         generate_demos.checked_target_styles(ENV, "doorknob")
     with pytest.raises(SystemExit, match="have none"):
         generate_demos.checked_target_styles("PushChair-v0", "knob")
+
+
+def test_a_demo_set_is_the_same_to_the_bit_whatever_the_number_of_workers(tmp_path):
+    # one worker runs both levels in one env, two workers one each: a set (and so the members trained on it)
+    # must not depend on which worker ran what, or in what order they finished
+    one, two = tmp_path / "one", tmp_path / "two"
+    generate_demos.generate(args(one, convert=False, episodes=2))
+    generate_demos.generate(args(two, convert=False, episodes=2, workers=2))
+    index_one, index_two = (json.loads((d / "trajectories.json").read_text()) for d in (one, two))
+    assert index_one["episodes"] == index_two["episodes"] and len(index_one["episodes"]) == 2
+    for name in ("trajectories.h5", "samples.h5"):
+        with h5py.File(one / name) as a, h5py.File(two / name) as b:
+            datasets = dataset_names(a)
+            assert datasets and datasets == dataset_names(b)
+            for key in datasets:
+                np.testing.assert_array_equal(a[key][()], b[key][()], err_msg=f"{name}:{key}")
+
+
+def dataset_names(h5) -> list[str]:
+    names = []
+    h5.visititems(lambda key, item: names.append(key) if isinstance(item, h5py.Dataset) else None)
+    return sorted(names)
