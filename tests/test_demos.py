@@ -122,7 +122,8 @@ def test_levels_whose_target_has_another_handle_style_are_tried_but_not_rolled_o
     # knobs are held out of the door's train split, so no door demo level has a knob target
     generate_demos.generate(args(tmp_path, convert=False, episodes=2, target_styles="knob"))
     index = json.loads((tmp_path / "trajectories.json").read_text())
-    assert index["tried_levels"] == [5000, 5001] and index["episodes"] == [] and index["target_styles"] == ["knob"]
+    assert index["tried_levels"] == index["skipped_levels"] == [5000, 5001] and index["episodes"] == []
+    assert index["target_styles"] == ["knob"]
     with pytest.raises(SystemExit, match="resume with the same value"):
         generate_demos.generate(args(tmp_path, convert=False, episodes=3, target_styles="bar_h"))
     assert generate_demos.checked_target_styles(ENV, " knob,bar_h ") == ["bar_h", "knob"]

@@ -252,6 +252,8 @@ def generate(args) -> None:
     with h5py.File(h5_path, "a") as h5:
         for r in tqdm(results, total=len(jobs), desc=f"demos {args.env}"):
             index["tried_levels"].append(r["level"])
+            if "skipped_style" in r:  # tried, but its target's handle is of another style: not rolled out
+                index.setdefault("skipped_levels", []).append(r["level"])
             if len(r["actions"]) and (learner is not None or bool(r["success"][-1])):
                 i = len(index["episodes"])
                 if f"traj_{i}" in h5:  # written by a run that stopped before its index was saved
@@ -276,7 +278,8 @@ def generate(args) -> None:
     seconds = time.perf_counter() - start
     kept = "kept" if learner else "successful"
     per_try = f"; {seconds / len(jobs):.1f} s per tried episode over {args.workers} worker(s)" if jobs else ""
-    print(f"{len(index['episodes'])} {kept} of {len(index['tried_levels'])} tried; {h5_path}{per_try}")
+    skipped = f" ({len(index['skipped_levels'])} skipped: target handle style)" if index.get("skipped_levels") else ""
+    print(f"{len(index['episodes'])} {kept} of {len(index['tried_levels'])} tried{skipped}; {h5_path}{per_try}")
 
 
 SAMPLE_KEYS = ("xyz", "rgb", "seg", "valid", "agent", "action", "episode", "t")
