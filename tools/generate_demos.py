@@ -70,9 +70,10 @@ def rollout(job: tuple) -> dict:
     if learner is not None:
         learner.reset()
     obs, info = env.reset(seed=level)
-    if target_styles and base.target_handle_style not in target_styles:
+    style = base.target_handle_style if target_styles else None
+    if target_styles and style not in target_styles:
         return {"level": level, "model_id": info["model_id"], "actions": np.zeros((0, 0), np.float32),
-                "skipped_style": base.target_handle_style}
+                "skipped_style": style}
     states, actions, labels, agents, success = [base.get_state().numpy()[0]], [], [], [obs["agent"]], []
     done, terminated, truncated = False, False, False
     noise_rng = np.random.RandomState(level)
