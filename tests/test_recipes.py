@@ -138,3 +138,12 @@ def test_a_demo_set_may_keep_only_targets_of_some_handle_styles():
     del every_style["demos"][0]["target_styles"]
     assert recipe_digest(every_style, "d_il.pt") != recipe_digest(door, "d_il.pt")
     assert "--target-styles" not in demo_arguments(demo_sets(every_style)[0], door["env_id"])
+    reordered = copy.deepcopy(door)
+    reordered["demos"][0]["target_styles"] = ["knob", "bar_h", "knob"]
+    door["demos"][0]["target_styles"] = ["bar_h", "knob"]
+    assert recipe_digest(reordered, "d_il.pt") == recipe_digest(door, "d_il.pt")
+    assert demo_arguments(demo_sets(reordered)[0], door["env_id"]).endswith("--target-styles bar_h,knob")
+    for bad in ("knob", ["knob", 3], []):
+        reordered["demos"][0]["target_styles"] = bad
+        with pytest.raises(SystemExit, match="must be a non-empty list of handle style names"):
+            demo_sets(reordered)

@@ -123,7 +123,7 @@ def demo_sets(recipe: dict) -> list[dict]:
     sets = recipe["demos"]
     if isinstance(sets, dict):
         sets = [dict(sets, out=f"demos/{recipe['env_id']}")]
-    sets = [_without_own_env(s, recipe["env_id"]) for s in sets]
+    sets = [_with_sorted_styles(_without_own_env(s, recipe["env_id"])) for s in sets]
     for s in sets:
         missing = DEMO_SET_KEYS - set(s)
         unknown = set(s) - DEMO_SET_KEYS - set(DEMO_SET_DEFAULTS) - {DEMO_SET_ENV, DEMO_SET_TARGET_STYLES}
@@ -134,6 +134,17 @@ def demo_sets(recipe: dict) -> list[dict]:
     if any(a[1] > b[0] for a, b in zip(bases, bases[1:])):
         raise SystemExit(f"recipe {recipe['env_id']}: demo sets share levels: {bases}")
     return [{**DEMO_SET_DEFAULTS, **s} for s in sets]
+
+
+def _with_sorted_styles(demo_set: dict) -> dict:
+    """The set with its handle styles in one order (as generate_demos records them): one digest per set of styles."""
+    styles = demo_set.get(DEMO_SET_TARGET_STYLES)
+    if not isinstance(styles, list) or not styles or not all(isinstance(x, str) for x in styles):
+        if DEMO_SET_TARGET_STYLES in demo_set:
+            raise SystemExit(f"demo set {demo_set.get('out')}: {DEMO_SET_TARGET_STYLES} must be a non-empty list of handle "
+                             f"style names, got {styles!r}")
+        return demo_set
+    return {**demo_set, DEMO_SET_TARGET_STYLES: sorted(set(styles))}
 
 
 def _without_own_env(demo_set: dict, env_id: str) -> dict:
