@@ -166,6 +166,33 @@ def test_forced_goal_state_succeeds_after_ten_steps(env_id):
         env.close()
 
 
+def _state_after_random_steps(env, level: int, steps: int, options=None) -> np.ndarray:
+    env.reset(seed=level, options=options)
+    rng = np.random.RandomState(level)
+    for _ in range(steps):
+        env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
+    return env.unwrapped.get_state().numpy().copy()
+
+
+@pytest.mark.parametrize("env_id", ["PushChair-v0", "OpenCabinetDrawer-v0"])
+def test_an_episode_does_not_depend_on_the_episodes_before_it(env_id):
+    """One model, so every level repeats it: an episode after another must be the episode alone, to the bit (a
+    demo set or a score must not depend on which episodes a worker ran first)."""
+    model = maniskill2021.make(env_id, obs_mode="state").unwrapped.model_ids[:1]
+    envs = [maniskill2021.make(env_id, obs_mode="state", model_ids=model) for _ in range(2)]
+    try:
+        alone = _state_after_random_steps(envs[0], 2, 20)
+        _state_after_random_steps(envs[1], 1, 20)
+        after_another = _state_after_random_steps(envs[1], 2, 20)
+        assert np.array_equal(after_another, alone)
+        _state_after_random_steps(envs[1], 1, 20)
+        scene_kept = _state_after_random_steps(envs[1], 2, 20, options={"reconfigure": False})
+        assert not np.array_equal(scene_kept, alone), "a kept scene no longer carries state: this test lost its teeth"
+    finally:
+        for env in envs:
+            env.close()
+
+
 def test_episode_truncates_at_200_steps():
     env = maniskill2021.make("OpenCabinetDoor-v0", obs_mode="state")
     try:

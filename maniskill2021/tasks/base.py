@@ -2,6 +2,12 @@
 
 A level is a seed: `reset(seed=L)` seeds one numpy RandomState that draws, in the 2021 order, the model
 first and then every placement and physics parameter, so a level fully determines its episode.
+
+Every reset builds a fresh scene (ManiSkill3's reconfigure), also when the level's model is the one already
+loaded: a reused PhysX scene carries state from the episodes before it (measured: PushChair level 5062 ran 184
+steps alone and 183 right after level 5061, the same chair), so an episode, a demo set or a score would depend
+on which episodes a worker process ran first. A reset that changes the model built one anyway; one that keeps
+it now costs ~0.3 s instead of ~0.05 s (all four tasks, point clouds, this machine's 2 cores).
 """
 from __future__ import annotations
 
@@ -259,8 +265,9 @@ class BaseEnv2021(BaseEnv):
             raise ValueError(f"model_id {model_id!r} is not in this env's {len(self.model_ids)} models")
         self._pending_model_id = model_id
         self._level_rng = rng
-        if model_id != self._loaded_model_id:
-            options["reconfigure"] = True
+        # A fresh scene whatever was loaded (the module docstring says why); reconfigure=False, given on purpose,
+        # keeps the loaded one when the model is the same (faster; the episode may then depend on earlier ones).
+        options["reconfigure"] = options.get("reconfigure", True) or model_id != self._loaded_model_id
         return super().reset(seed=level, options=options)
 
     def _initialize_episode(self, env_idx, options):
