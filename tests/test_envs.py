@@ -8,6 +8,7 @@ import pytest
 import sapien
 
 import maniskill2021
+from maniskill2021.objects import split_model_ids
 from maniskill2021.tasks import TASK_CLASSES
 from maniskill2021.tasks import geometry as geo
 from spec2021 import action_layout, agent_layout, task_masks
@@ -178,9 +179,7 @@ def _state_after_random_steps(env, level: int, steps: int, options=None) -> np.n
 def test_an_episode_does_not_depend_on_the_episodes_before_it(env_id):
     """One model, so every level repeats it: an episode after another must be the episode alone, to the bit (a
     demo set or a score must not depend on which episodes a worker ran first)."""
-    first = maniskill2021.make(env_id, obs_mode="state")
-    model = first.unwrapped.model_ids[:1]
-    first.close()
+    model = split_model_ids(env_id, "train")[:1]
     envs = [maniskill2021.make(env_id, obs_mode="state", model_ids=model) for _ in range(2)]
     try:
         alone = _state_after_random_steps(envs[0], 2, 20)
