@@ -138,12 +138,12 @@ def demo_sets(recipe: dict) -> list[dict]:
 
 def _with_sorted_styles(demo_set: dict) -> dict:
     """The set with its handle styles in one order (as generate_demos records them): one digest per set of styles."""
-    styles = demo_set.get(DEMO_SET_TARGET_STYLES)
-    if not isinstance(styles, list) or not styles or not all(isinstance(x, str) for x in styles):
-        if DEMO_SET_TARGET_STYLES in demo_set:
-            raise SystemExit(f"demo set {demo_set.get('out')}: {DEMO_SET_TARGET_STYLES} must be a non-empty list of handle "
-                             f"style names, got {styles!r}")
+    if DEMO_SET_TARGET_STYLES not in demo_set:
         return demo_set
+    styles = demo_set[DEMO_SET_TARGET_STYLES]
+    if not isinstance(styles, list) or not styles or not all(isinstance(x, str) for x in styles):
+        raise SystemExit(f"demo set {demo_set.get('out')}: {DEMO_SET_TARGET_STYLES} must be a non-empty list of handle "
+                         f"style names, got {styles!r}")
     return {**demo_set, DEMO_SET_TARGET_STYLES: sorted(set(styles))}
 
 
