@@ -44,9 +44,9 @@ def record(tasks: list[str], levels: dict, max_steps: int = 200) -> dict[str, np
                             break
                     traces[f"{env_id}/{split}/{level}"] = np.array(actions)
                     success = bool(info.get("eval_info", {}).get("success"))
-                    attempts = policy.status.get("attempts")
+                    attempts, mode = policy.status.get("attempts"), policy.status.get("opening_mode")
                     print(f"{env_id} {split} {level}: {len(actions)} steps, success {success}, "
-                          f"{time.perf_counter() - start:.1f} s"
+                          f"{time.perf_counter() - start:.1f} s" + (f", last opening mode {mode}" if mode else "")
                           + (f"; attempts: {'; '.join(attempts)}" if attempts else ""), flush=True)
             finally:
                 env.close()

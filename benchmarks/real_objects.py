@@ -76,7 +76,8 @@ def run_model(category: str, model_id: str, levels: list[int], out: Path, done: 
                 picture([frame(env), end], out / "pictures" / f"{model_id}.png")
             row = {"model_id": model_id, "category": category, "level": level, "success": result.success,
                    "steps": result.steps, "subtask": result.subtask, "failure": result.failure,
-                   "error": result.error, "seconds": round(time.perf_counter() - start, 1)}
+                   "error": result.error, "opening_mode": policy.status.get("opening_mode"),
+                   "seconds": round(time.perf_counter() - start, 1)}
             rows.append(row)
             log.write(json.dumps(row) + "\n")
             log.flush()
@@ -85,9 +86,19 @@ def run_model(category: str, model_id: str, levels: list[int], out: Path, done: 
     return rows
 
 
+def opened_by(rows: list[dict]) -> str:
+    """The opening modes of the solved episodes, with their counts (the mode of the attempt that won each)."""
+    modes: dict = {}
+    for r in rows:
+        if r["success"]:
+            mode = r.get("opening_mode") or "?"
+            modes[mode] = modes.get(mode, 0) + 1
+    return ", ".join(f"{mode} {n}" for mode, n in sorted(modes.items(), key=lambda x: -x[1])) or "-"
+
+
 def table(models: list[tuple[str, str, dict]], rows: list[dict], levels: int) -> str:
-    lines = ["| object | task | what it is | solved | how the others ended | picture (start, end) |",
-             "|---|---|---|---|---|---|"]
+    lines = ["| object | task | what it is | solved | opened by | how the others ended | picture (start, end) |",
+             "|---|---|---|---|---|---|---|"]
     totals = {}
     for category, model_id, entry in models:
         mine = [r for r in rows if r["model_id"] == model_id]
@@ -102,7 +113,7 @@ def table(models: list[tuple[str, str, dict]], rows: list[dict], levels: int) ->
         totals[category][1] += len(mine)
         how = "; ".join(f"{why} ({n})" for why, n in sorted(ends.items(), key=lambda x: -x[1])) or "-"
         lines.append(f"| {model_id} | {task_spec(TASK_OF[category]).name} | {entry.get('describe', '')} "
-                     f"| {solved}/{len(mine)} | {how} | ![{model_id}](pictures/{model_id}.png) |")
+                     f"| {solved}/{len(mine)} | {opened_by(mine)} | {how} | ![{model_id}](pictures/{model_id}.png) |")
     lines.append("")
     for category, (solved, count) in totals.items():
         rate = solved / count if count else 0.0

@@ -255,8 +255,7 @@ def test_drawer_plan_approaches_then_creeps_when_handle_hidden():
 def test_close_on_nothing_triggers_a_retry_at_another_depth():
     plan = cab.make_drawer_plan()
     plan.act(make_obs())
-    plan.request_goto("Close")
-    plan._apply_goto()
+    plan.start_at("Close")
     plan.memory.hold_target = np.zeros(3)
     for _ in range(tuning.GRASP.close_steps):
         a = plan.act(make_obs(fingers=(0.0005, 0.0005)))
@@ -264,7 +263,7 @@ def test_close_on_nothing_triggers_a_retry_at_another_depth():
     # the next attempt goes in at another depth, by less than half the bar's thickness (the pads still meet it)
     assert 0 < abs(plan.memory.extra_depth) < BAR_THICKNESS / 2
     assert np.all(a[SINGLE_ARM_ACTION.fingers("right")] > 0)  # fingers open again
-    assert any("retry 1: closed on nothing" in line for line in plan.log)  # the log lasts the episode
+    assert plan.memory.attempts == ["grip: closed on nothing"]  # what the plan tried, in its status
     a = plan.act(make_obs())  # the back-off pulls the hand out along its approach axis, fingers open
     assert plan.current == "Backoff" and np.any(a[SINGLE_ARM_ACTION.arm("right")] != 0)
 
@@ -272,17 +271,15 @@ def test_close_on_nothing_triggers_a_retry_at_another_depth():
 def test_retries_are_bounded_and_recorded():
     plan = cab.make_drawer_plan()
     plan.act(make_obs())
-    from submission.hrm.core import Context
-
-    close = next(t for t in plan.subtasks if t.name == "Close")
-    for _ in range(tuning.GRASP.max_retries + 1):
-        ctx = Context(make_obs(), SINGLE_ARM_ACTION, plan.memory, 0, plan.log, plan)
-        grasp.retry_grasp(ctx, close, "test")
-        plan._apply_goto()
-    assert close.failure and "gave up after 3 retries (test)" in close.failure
+    for _ in range(tuning.GRASP.max_retries + 1):  # every attempt closes on nothing
+        plan.start_at("Close")
+        plan.memory.hold_target = np.zeros(3)
+        for _ in range(tuning.GRASP.close_steps):
+            plan.act(make_obs(fingers=(0.0005, 0.0005)))
+    tried = ["grip: closed on nothing"] * (tuning.GRASP.max_retries + 1)
     # the plan says what it tried: each attempt's opening mode and how it ended, in its failure and its status
-    assert close.failure.endswith("attempts: " + "; ".join(["grip: test"] * (tuning.GRASP.max_retries + 1)))
-    assert plan.memory.attempts == ["grip: test"] * (tuning.GRASP.max_retries + 1)
+    assert plan.failure == f"Close: gave up after 3 retries (closed on nothing); attempts: {'; '.join(tried)}"
+    assert plan.memory.attempts == tried
     assert plan.current == "HoldStill"
     a = plan.act(make_obs())
     assert np.all(a[SINGLE_ARM_ACTION.arm("right")] == 0)  # holds still

@@ -93,6 +93,9 @@ def door_models() -> list[Model]:
                Model("sai-single-strip-tall", "cabinet_door", "sai-mujoco", SAI_FIXTURES + "cabinets/cabinet_single.xml",
                      "single door 2.2x as tall, a strip along its free edge, solid to the leaf (fridge-like)",
                      compose={"handle": "strip", "stretch": (1.0, 1.0, 2.2)}),
+               Model("sai-single-strip-wide-tall", "cabinet_door", "sai-mujoco", SAI_FIXTURES + "cabinets/cabinet_single.xml",
+                     "the tall strip door with a pull 9 cm wide and 5 mm proud: wider than the hand opens (80 mm)",
+                     compose={"handle": "strip", "stretch": (1.0, 1.0, 2.2), "strip": (0.045, 0.0025)}),
                Model("sai-single-bar-heavy", "cabinet_door", "sai-mujoco", SAI_FIXTURES + "cabinets/cabinet_single.xml",
                      "single door, bar handle, a leaf 4x as dense (solid hardwood and more)", compose={"handle": "bar"},
                      options={"density": 4 * mjcf.MOVING_DENSITY_KG_M3})]
@@ -189,7 +192,8 @@ def _geom_xml(name: str, pos, size, rgba: str) -> str:
 def compose_cabinet(template: Path, handle_template: Path | None, compose: dict) -> str:
     """MJCF text of a template cabinet with its fronts: a leaf per hinge (from the hinge to the cabinet's middle or
     its far side) or a drawer box with a front, each with the handle template near its free edge (drawers: in the
-    middle, a bar turned level), or, for compose["handle"] == "strip", a strip along the leaf's free edge. Sizes
+    middle, a bar turned level), or, for compose["handle"] == "strip", a strip along the leaf's free edge
+    (compose["strip"]: its half width and half proudness, m; default STRIP_HALF_WIDTH_M, STRIP_HALF_PROUD_M). Sizes
     stretch by compose["stretch"] (x, y, z); handles keep their size."""
     stretch = compose.get("stretch", (1.0, 1.0, 1.0))
     geoms, bodies = template_parts(template)
@@ -227,9 +231,10 @@ def compose_cabinet(template: Path, handle_template: Path | None, compose: dict)
         width = abs(far_x - hinge_x) - 0.003
         leaf = _geom_xml(f"{body['name']}_leaf", (direction * width / 2, 0, 0), (width / 2, FRONT_HALF_THICKNESS_M, half_height), PAINT_RGBA)
         if compose["handle"] == "strip":
-            strip_x = direction * (width - STRIP_HALF_WIDTH_M)
-            mount = _geom_xml(f"{body['name']}_handle_strip", (strip_x, -FRONT_HALF_THICKNESS_M - STRIP_HALF_PROUD_M, 0),
-                              (STRIP_HALF_WIDTH_M, STRIP_HALF_PROUD_M, STRIP_HEIGHT_SHARE * half_height), METAL_RGBA)
+            half_wide, half_proud = compose.get("strip", (STRIP_HALF_WIDTH_M, STRIP_HALF_PROUD_M))
+            strip_x = direction * (width - half_wide)
+            mount = _geom_xml(f"{body['name']}_handle_strip", (strip_x, -FRONT_HALF_THICKNESS_M - half_proud, 0),
+                              (half_wide, half_proud, STRIP_HEIGHT_SHARE * half_height), METAL_RGBA)
         else:
             handle_x = direction * (width - HANDLE_INSET_M)
             mount = f'<body name="{body["name"]}_handle" pos="{_fmt((handle_x, -FRONT_HALF_THICKNESS_M, 0))}">{handle}</body>'
@@ -278,6 +283,12 @@ def convert(model: Model, src: Path):
     return mjcf.articulation_spec(model.model_id, bodies, geoms, mjcf.Options(**model.options))
 
 
+def read_meta(out: Path) -> dict:
+    """{category: {model id: entry}} of the set's model lists as they are."""
+    return {path.name.removeprefix("info_").removesuffix("_train.json"): json.loads(path.read_text())
+            for path in sorted((out / "meta").glob("info_*_train.json"))}
+
+
 def meta_entry(model: Model, info: dict, files: dict) -> dict:
     version, _, licence = WHEELS[model.package]
     digest = hashlib.sha256("".join(f"{k}\n{files[k]}" for k in sorted(files)).encode()).hexdigest()[:16]
@@ -287,12 +298,14 @@ def meta_entry(model: Model, info: dict, files: dict) -> dict:
             "licence": licence, "files_sha256": digest}
 
 
-def build(out: Path, models: list[Model]) -> dict:
+def build(out: Path, models: list[Model], keep_others: bool = False) -> dict:
+    """Write `models` into the set at `out`; with keep_others (a rebuild of a few models), the set's other models
+    stay listed, else the set lists these models alone."""
     wheels, src = out / "wheels", out / "src"
     for package in sorted({m.package for m in models}):
         prefix = ROBOSUITE_OBJECTS if package == "robosuite" else SAI_FIXTURES
         extract(fetch_wheel(package, wheels), prefix, src)
-    meta: dict = {}
+    meta: dict = read_meta(out) if keep_others else {}
     for model in models:
         spec, info = convert(model, src)
         files = model_files(spec)
@@ -323,7 +336,7 @@ def main(argv=None) -> int:
             print(f"{m.model_id:22s} {m.category:15s} {m.package} {WHEELS[m.package][0]}: {m.file} ({m.describe})")
         return 0
     out = args.out or partnet.devset_dir()
-    meta = build(out, models)
+    meta = build(out, models, keep_others=args.only is not None)
     print(f"{sum(len(v) for v in meta.values())} models in {out} (objects='devset')")
     return 0
 

@@ -23,8 +23,9 @@ from typing import Callable, Optional
 
 from spec2021 import SINGLE_ARM_ACTION
 
-from .cabinet_aim import estimate_door_geometry, reaim_at_door_handle, reaim_at_handle
+from .cabinet_aim import reaim_at_handle
 from .cabinet_door import SweepLeaf, SwingDoor
+from .cabinet_door_modes import reaim_for_next_door_attempt, start_door_attempts
 from .cabinet_drawer import PullDrawer
 from .cabinet_grasp import Approach, Backoff, Close, HoldStill, HookBehindLip, Insert, Perceive, PreGrasp
 from .cabinet_memory import CabinetMemory
@@ -46,5 +47,5 @@ def make_drawer_plan() -> Plan:
 
 @plan_for_task("OpenCabinetDoor")
 def make_door_plan() -> Plan:
-    return Plan(grasp_steps(estimate_door_geometry, reaim_at_door_handle) + [SwingDoor(), SweepLeaf(), HoldStill()],
+    return Plan(grasp_steps(start_door_attempts, reaim_for_next_door_attempt) + [SwingDoor(), SweepLeaf(), HoldStill()],
                 SINGLE_ARM_ACTION, idle_fingers=-1.0, memory=CabinetMemory)

@@ -38,15 +38,34 @@ def hook_direction(est: cp.HandleEstimate, lateral: np.ndarray) -> np.ndarray:
 
 
 def hook_travel(memory: CabinetMemory, tuning: GraspTuning = GRASP) -> float:
+    """How far the closed fingertips move across once in: behind a flush pull's lip, or, for an edge hook, from
+    beside the handle into its far side (blocked there, the arm's servo presses on it)."""
+    if memory.hook_offset > 0:
+        return tuning.edge_hook_travel
     est = memory.handle
     across = est.extent_t if memory.hook @ cp.UP < 0.5 else est.extent_z
     return 0.5 * across + tuning.hook_reach
 
 
 def grasp_target(est: cp.HandleEstimate, normal: np.ndarray, memory: CabinetMemory, tuning: GraspTuning = GRASP) -> np.ndarray:
-    """Fingertip centre for a grasp: around the bar, or inside a flush pull's pocket."""
-    depth = tuning.hook_insert if memory.hook is not None else grasp_depth(est, tuning)
-    return est.center - depth * normal
+    """Fingertip centre for a grasp: around the bar, inside a flush pull's pocket, or beside a handle to hook."""
+    if memory.hook is None:
+        return est.center - grasp_depth(est, tuning) * normal
+    depth = tuning.hook_insert if memory.hook_depth is None else memory.hook_depth
+    return est.center - depth * normal - memory.hook_offset * memory.hook
+
+
+def handle_standoff(obs: Observation, est: cp.HandleEstimate, normal: np.ndarray) -> float | None:
+    """How far the handle's outer surface stands off the face around it (None where the face is not seen)."""
+    face = cp.local_front_depth(door_link_points(obs), est.center, normal)
+    return None if face is None else float(est.outer_depth - face)
+
+
+def edge_hook_depth(standoff: float | None, tuning: GraspTuning = GRASP) -> float:
+    """How deep behind the handle's outer surface the closed fingertips press on its side: near the face."""
+    if standoff is None:
+        return tuning.edge_hook_depth[0]
+    return float(np.clip(standoff - tuning.edge_hook_face_clearance, *tuning.edge_hook_depth))
 
 
 def finger_command(memory: CabinetMemory) -> float:
@@ -165,6 +184,26 @@ def estimate_door_geometry(ctx: Context) -> None:
     memory.normal0, memory.lateral0, memory.rot0 = memory.normal.copy(), memory.lateral.copy(), memory.rot.copy()
     memory.yaw0, memory.grasp0 = memory.yaw_t, memory.grasp.copy()
     memory.hook0 = None if memory.hook is None else memory.hook.copy()
+    memory.center0 = memory.handle.center.copy()
+    memory.standoff = handle_standoff(ctx.obs, memory.handle, memory.normal)
+
+
+def hook_the_edge(memory: CabinetMemory, tuning: GraspTuning = GRASP) -> None:
+    """The door's next attempts hook the handle's far side with closed fingers (an edge hook): the rest geometry's
+    grasp moves beside the handle, on its free-edge side, pressing toward the hinge; the re-aim then turns it with
+    the leaf. For a handle the fingers cannot pinch (they closed on nothing): a strip or lip on the leaf's face
+    pulled by the fingers' friction, with the pull along the arc."""
+    door = memory.door
+    memory.hook0 = door.hinge_sign * memory.lateral0
+    memory.hook_offset = 0.5 * memory.handle.extent_t + tuning.edge_hook_side
+    memory.hook_depth = edge_hook_depth(memory.standoff, tuning)
+    to_free_edge = float((door.free_edge - memory.center0[:2]) @ -memory.hook0[:2])
+    if to_free_edge - 0.5 * memory.handle.extent_t < tuning.edge_hook_edge_reach:
+        # the handle runs along the free edge: press on the leaf's edge face beside it, deeper than the face
+        memory.hook_offset = to_free_edge + tuning.edge_hook_side
+        memory.hook_depth = (memory.standoff or 0.0) + tuning.edge_hook_leaf_depth
+    memory.grasp0 = memory.center0 - memory.hook_depth * memory.normal0 - memory.hook_offset * memory.hook0
+    memory.hook = memory.hook0.copy()
 
 
 def reaim_at_door_handle(ctx: Context, tuning: GraspTuning = GRASP, door_tuning: DoorTuning = DOOR) -> None:

@@ -39,17 +39,24 @@ class SwingDoor(OpeningMotion):
         self.history.append(theta)
         memory.opening = theta
         lead = min(tuning.lead, tuning.max_lead_distance / max(radius0, 0.1))
-        if theta > tuning.slow_from:  # the limit is near: do not slam into it
+        if tuning.slow_from < theta < tuning.slow_until:  # the limit may be near: do not slam into it
             lead *= tuning.slow_lead_factor
+        elif theta >= tuning.slow_until:  # past the limits the slow phase guards: catch up, as far as the arm reaches
+            lead = min(lead * tuning.far_lead_factor, tuning.far_max_lead_distance / max(radius0, 0.1))
+        if memory.hook_offset > 0:  # pulled by friction alone: the pull along the arc must stay inside its cone
+            lead *= tuning.edge_hook_lead_factor
         command = min(swung + lead, tuning.goal - start["theta"])
         target_xy = hinge + rot_2d(sign * command) @ start["rel"] * (0.5 * (radius0 + radius) / max(radius0, 1e-6))
         base_yaw = start["yaw"] + sign * command
         base_xy = target_xy - (rot_z(base_yaw) @ np.asarray(self.grasp.reach))[:2]
         base_servo(obs, layout, action, base_xy, base_yaw, gain=tuning.base_gain, yaw_gain=tuning.base_gain)
         lift_servo(obs, layout, action, memory.lift)
-        press = 0.0 if memory.hook is None else self.grasp.hook_press * rot_z(sign * swung) @ memory.hook
+        press = 0.0 if memory.hook is None else hook_press(memory, self.grasp) * rot_z(sign * swung) @ memory.hook
         arm_servo(obs, layout, action, SIDE, np.r_[target_xy, start["z"]] + press, rot_z(sign * command) @ start["rot"])
-        if slipped(obs, memory, self.grasp) or abs(radius - radius0) > tuning.slip_radius:
+        lost_hook = hook_came_off(obs, memory, theta, tuning)
+        if lost_hook is not None:
+            theta = lost_hook  # where the leaf is: the sweep and the re-aim start from there
+        if slipped(obs, memory, self.grasp) or abs(radius - radius0) > tuning.slip_radius or lost_hook is not None:
             history, window = self.history, tuning.stall_window
             halted = len(history) > window and history[-1] - history[-1 - window] < tuning.stall_progress
             if theta > tuning.slow_from and halted:  # torn off at the limit, the leaf stopped: let go, stay still
@@ -57,8 +64,8 @@ class SwingDoor(OpeningMotion):
                 self.failure = f"the grasp came off at {theta:.2f} rad, the leaf stopped there: let go"
                 return None
             if theta >= tuning.sweep_from:  # open wide enough to push it on from behind: no grip needed
-                memory.sweep_from = theta
                 record_attempt(memory, f"{slip_reason(memory)} at {theta:.2f} rad, handed over to the sweep")
+                memory.sweep_from = theta
                 ctx.goto(SweepLeaf, f"{slip_reason(memory)} at {theta:.2f} rad: sweep it open from behind")
                 return ctx.zeros(1.0)
             return retry_grasp(ctx, self, slip_reason(memory), self.grasp)
@@ -74,6 +81,26 @@ class SwingDoor(OpeningMotion):
                             else f"out of swing steps at {theta:.2f} rad")
             return None
         return np.clip(action, -1, 1)
+
+
+def hook_press(memory: CabinetMemory, grasp: GraspTuning = GRASP) -> float:
+    return grasp.edge_hook_press if memory.hook_offset > 0 else grasp.hook_press
+
+
+def leaf_angle_seen(obs, memory: CabinetMemory, tuning: DoorTuning = DOOR) -> float | None:
+    """The leaf's opening angle from its points, or None where they do not give a plausible one."""
+    theta = cp.door_angle(door_link_points(obs), None, memory.door, memory.normal0)
+    low, high = tuning.plausible_angle
+    return theta if theta is not None and low < theta < high else None
+
+
+def hook_came_off(obs, memory: CabinetMemory, hand_angle: float, tuning: DoorTuning = DOOR) -> float | None:
+    """A hooked leaf that stays behind the hand (the hand's angle about the hinge) by more than hook_lag: the
+    leaf's angle; else None (gripped, or still on the hook)."""
+    if memory.hook is None:
+        return None
+    leaf = leaf_angle_seen(obs, memory, tuning)
+    return leaf if leaf is not None and hand_angle - leaf > tuning.hook_lag else None
 
 
 class SweepLeaf(SubTask):
@@ -92,10 +119,9 @@ class SweepLeaf(SubTask):
         self.stage, self.stage_steps, self.theta, self.history = "release", 0, None, []
 
     def leaf_angle(self, ctx) -> float:
-        memory, tuning = ctx.memory, self.tuning
-        theta = cp.door_angle(door_link_points(ctx.obs), None, memory.door, memory.normal0)
-        low, high = tuning.plausible_angle
-        if theta is not None and low < theta < high:
+        memory = ctx.memory
+        theta = leaf_angle_seen(ctx.obs, memory, self.tuning)
+        if theta is not None:
             self.theta = theta
         return self.theta if self.theta is not None else memory.sweep_from
 

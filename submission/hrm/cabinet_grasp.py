@@ -211,7 +211,9 @@ def slipped(obs: Observation, memory: CabinetMemory, tuning: GraspTuning = GRASP
 
 
 def slip_reason(memory: CabinetMemory) -> str:
-    return "the hook slipped out of the pull while pulling" if memory.hook is not None else "slipped while pulling"
+    if memory.hook is None:
+        return "slipped while pulling"
+    return "the edge hook came off while pulling" if memory.hook_offset > 0 else "the hook slipped out of the pull while pulling"
 
 
 class OpeningMotion(SubTask):

@@ -17,7 +17,12 @@ class CabinetMemory:
     normal: Optional[np.ndarray] = None  # the front's horizontal unit normal, toward the robot (turned with a leaf)
     lateral: Optional[np.ndarray] = None  # the in-plane horizontal axis, up x normal
     handle: Optional[cp.HandleEstimate] = None
-    hook: Optional[np.ndarray] = None  # a flush pull: the direction the closed fingers hook across its hole; else None
+    hook: Optional[np.ndarray] = None  # a hook (flush pull or edge): the direction the closed fingers press across; else None
+    # an edge hook (a handle the fingers cannot pinch): the closed fingertips go in this far from the handle's centre
+    # against the hook direction (beside the handle), to hook_depth behind its outer surface; 0 / None: a flush pull
+    hook_offset: float = 0.0
+    hook_depth: Optional[float] = None
+    standoff: Optional[float] = None  # how far the handle's outer surface stands off the face around it (m)
     # this attempt's grasp
     grasp: Optional[np.ndarray] = None  # fingertip-centre target
     rot: Optional[np.ndarray] = None  # hand rotation (columns x, y, z: approach z = -normal)
@@ -27,6 +32,7 @@ class CabinetMemory:
     retries: int = 0
     # how each attempt at the part went, in order: "<opening mode>: <how it ended>" (see record_attempt)
     attempts: list = field(default_factory=list)
+    last_outcome: str = ""  # how the last attempt ended (its outcome in `attempts`, without the mode)
     extra_depth: float = 0.0  # m further in (or out) than the grasp, this attempt
     extra_offset: float = 0.0  # m across a flush pull's hole, this attempt
     tried: set = field(default_factory=set)  # keys of the grasp candidates tried (grasp_candidates.GraspCandidate.key)
@@ -46,15 +52,26 @@ class CabinetMemory:
     yaw0: float = 0.0
     grasp0: Optional[np.ndarray] = None
     hook0: Optional[np.ndarray] = None
+    center0: Optional[np.ndarray] = None  # the handle's centre at rest (at its outer surface)
+
+    def opening_mode(self) -> str:
+        return opening_mode(self)
 
 
 def opening_mode(memory: CabinetMemory) -> str:
-    """How the current attempt opens the part: a grip on the handle, or closed fingers hooked behind a lip."""
-    return "hook" if memory.hook is not None else "grip"
+    """How the current attempt opens the part: a grip on the handle, closed fingers hooked behind a flush pull's
+    lip, closed fingers pressed on the far side of a handle they cannot pinch (an edge hook), or, once a lost hold
+    handed over, the sweep from behind the leaf."""
+    if memory.sweep_from is not None:
+        return "sweep"
+    if memory.hook is None:
+        return "grip"
+    return "edge hook" if memory.hook_offset > 0 else "hook"
 
 
 def record_attempt(memory: CabinetMemory, outcome: str, mode: str | None = None) -> None:
     memory.attempts.append(f"{mode or opening_mode(memory)}: {outcome}")
+    memory.last_outcome = outcome
 
 
 def attempts_text(memory: CabinetMemory) -> str:

@@ -50,6 +50,21 @@ class GraspTuning:
     # the start pose: each retry shifts the insertion across it (along the hook direction)
     hook_retry_offsets: tuple[float, ...] = (0.0, -0.009, 0.009, -0.018)
     hook_steps: int = 15
+    # Edge hooks (a door handle the fingers cannot pinch): the closed fingers' centre goes in this far beside the
+    # handle's side, or beside the leaf's free edge where the handle runs along it (measured: closer than ~27 mm the
+    # closed fingers land on the leaf, whose edge is estimated a few mm inside), then moves edge_hook_travel toward
+    # the hinge: blocked after ~13 mm, the rest is the servo's press, which the pads' friction (2 on the fingers,
+    # 0.5 on the furniture) turns into the pull along the arc
+    edge_hook_side: float = 0.04
+    edge_hook_travel: float = 0.03
+    edge_hook_depth: tuple[float, float] = (0.004, 0.02)  # m behind the handle's outer surface, at least / at most
+    edge_hook_face_clearance: float = 0.003  # beside a handle, the fingertips stop this far off the leaf's face
+    edge_hook_edge_reach: float = 0.04  # a handle's side this close to the leaf's free edge: hook the edge itself
+    edge_hook_leaf_depth: float = 0.01  # beside the free edge, the fingertips go this far behind the leaf's face
+    edge_hook_press: float = 0.05  # while pulling, the target stays this far past the handle's side
+    # a handle standing off its face by less than this leaves the pads (19.5 mm long) too little to close on
+    pinch_min_standoff: float = 0.012
+    max_pinch_width: float = 0.075  # the Panda hand opens to 80 mm: a handle wider than this across cannot be pinched
 
 
 @dataclass(frozen=True)
@@ -70,6 +85,13 @@ class DoorTuning:
     max_lead_distance: float = 0.09  # m along the arc
     slow_from: float = 1.2  # rad: the limit (1.4-2.0 rad) is near, lead less
     slow_lead_factor: float = 0.6
+    # rad: past this the leaf is beyond the 2021 doors' limits (1.4-2.0 rad) that the slow phase guards; a leaf
+    # that swings on (a 3.0 rad kitchen or wardrobe door) must be open and still 10 steps before the episode ends:
+    # past slow_until the lead doubles, up to far_max_lead_distance along the arc (a heavy leaf, 0.45 m, then swings
+    # to 2.7 rad by its 190th step; a target farther ahead slowed a wide one, 0.7 m, whose arm reaches it worse)
+    slow_until: float = 2.1
+    far_lead_factor: float = 2.0
+    far_max_lead_distance: float = 0.14
     goal: float = 3.0  # rad: at or beyond any upper limit (kitchen cabinets swing to 3.0); the swing ends when the door stalls at its limit
     goal_margin: float = 0.02
     slip_radius: float = 0.08  # the tip left the hinge circle by this much: the grasp slipped
@@ -93,6 +115,11 @@ class DoorTuning:
     sweep_waypoint_steps: int = 12
     sweep_reached: float = 0.03  # m
     regrasp_match: float = 0.08  # a re-seen handle this close to the predicted one replaces it
+    # a hooked leaf (no grip: the fingers cannot feel it go) measured this far behind the hand has come off the hook
+    hook_lag: float = 0.25
+    # an edge hook pulls by friction: a smaller lead keeps the pull inside its cone (a 9 cm strip on a version-3 door:
+    # at the grip's lead the hook came off in 7 steps, at 0.6 of it at 0.45 rad, at 0.35 it held to the limit)
+    edge_hook_lead_factor: float = 0.35
 
 
 GRASP = GraspTuning()

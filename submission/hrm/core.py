@@ -134,6 +134,12 @@ class Plan:
         self._pending_goto = matches[0].name
         return matches[0].name
 
+    def start_at(self, target: SubTaskRef) -> None:
+        """Continue at `target` from the next step, at once: puts a plan in a state to drive it from there (tests,
+        replays of a phase)."""
+        self.request_goto(target)
+        self._apply_goto()
+
     def _apply_goto(self) -> None:
         names = [t.name for t in self.subtasks]
         start = names.index(self._pending_goto)

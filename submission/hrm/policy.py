@@ -32,6 +32,9 @@ class HRMPolicy:
         attempts = getattr(self.plan.memory, "attempts", None)
         if attempts:  # the opening modes tried and how each ended (the cabinet plans)
             status["attempts"] = list(attempts)
+        mode = getattr(self.plan.memory, "opening_mode", None)
+        if callable(mode):  # the mode of the attempt under way (the one that won, at the end)
+            status["opening_mode"] = mode()
         return status
 
 
