@@ -60,9 +60,12 @@ def test_every_shipped_recipe_names_its_demo_sets_and_members():
         assert path.stem == recipe["env_id"]
         assert demo_sets(recipe)
         members = recipe["members"]
-        assert members and [m["kind"] for m in members] == ["il", "dt"] * (len(members) // 2)
-        for il, dt in zip(members[::2], members[1::2]):  # each DT starts from the IL before it
-            assert dt["init"] == il["file"]
+        assert members and {m["kind"] for m in members} <= {"il", "dt"}
+        kinds_before = {}
+        for member in members:  # an IL alone, or a DT that starts from an IL listed before it
+            if member["kind"] == "dt":
+                assert kinds_before.get(member["init"]) == "il", f"{path.name}: {member['file']} starts from no IL before it"
+            kinds_before[member["file"]] = member["kind"]
 
 
 RECIPE = {"env_id": "PushChair-v0",
