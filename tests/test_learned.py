@@ -149,9 +149,10 @@ def test_samples_from_several_files_keep_episodes_apart(tmp_path):
 
 
 def test_shipped_weights_act_as_recorded_for_every_task():
-    """The committed weights/manifest.json: every task has IL and DT members, files match their sha256, each
-    file is <= 20 MB and all <= 100 MB, and each kind of member and the ensemble take, on the fixed probe
-    observations, the actions recorded when the weights were shipped (weights/probe_actions.json)."""
+    """The committed weights/manifest.json: every task has an IL member (and a DT where its recipe chose one), files
+    match their sha256, each file is <= 20 MB and all <= 100 MB, and each kind of member a task ships and the
+    ensemble take, on the fixed probe observations, the actions recorded when the weights were shipped
+    (weights/probe_actions.json), which hold no kind the task does not ship."""
     from spec2021 import TASKS
     from submission.learned.checkpoints import WEIGHTS_DIR, read_manifest
     from submission.learned.probe import PROBE_FILE, probe_actions, probed_policies
@@ -161,8 +162,11 @@ def test_shipped_weights_act_as_recorded_for_every_task():
     assert max(sizes) <= 20e6 and sum(sizes) <= 100e6
     recorded = json.loads((WEIGHTS_DIR / PROBE_FILE).read_text())
     for task in TASKS:
-        assert {m["kind"] for m in members if m["task"] == task and m.get("enabled", True)} == {"il", "dt"}, task
-        for name, kinds in probed_policies().items():
+        shipped = {m["kind"] for m in members if m["task"] == task and m.get("enabled", True)}
+        assert "il" in shipped and shipped <= {"il", "dt"}, task
+        probed = {name: kinds for name, kinds in probed_policies().items() if kinds is None or set(kinds) <= shipped}
+        assert set(recorded[task]) == set(probed), task
+        for name, kinds in probed.items():
             actions = np.array(probe_actions(task, kinds))
             assert np.all(np.abs(actions) <= 1)
             np.testing.assert_allclose(actions, recorded[task][name], atol=1e-5,
