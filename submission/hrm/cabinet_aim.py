@@ -188,6 +188,13 @@ def estimate_door_geometry(ctx: Context) -> None:
     memory.standoff = handle_standoff(ctx.obs, memory.handle, memory.normal)
 
 
+def leaf_angle_seen(obs: Observation, memory: CabinetMemory, tuning: DoorTuning = DOOR) -> float | None:
+    """The leaf's opening angle from its points, or None where they do not give a plausible one."""
+    theta = cp.door_angle(door_link_points(obs), None, memory.door, memory.normal0)
+    low, high = tuning.plausible_angle
+    return theta if theta is not None and low < theta < high else None
+
+
 def hook_the_edge(memory: CabinetMemory, tuning: GraspTuning = GRASP) -> None:
     """The door's next attempts hook the handle's far side with closed fingers (an edge hook): the rest geometry's
     grasp moves beside the handle, on its free-edge side, pressing toward the hinge; the re-aim then turns it with
@@ -210,9 +217,8 @@ def reaim_at_door_handle(ctx: Context, tuning: GraspTuning = GRASP, door_tuning:
     """Re-aim at the handle of the partly open leaf: rotate the rest geometry about the hinge."""
     obs, memory = ctx.obs, ctx.memory
     door, sign = memory.door, memory.door_sign
-    theta = cp.door_angle(door_link_points(obs), None, door, memory.normal0)
-    low, high = door_tuning.plausible_angle
-    if theta is None or not (low < theta < high):
+    theta = leaf_angle_seen(obs, memory, door_tuning)
+    if theta is None:
         theta = memory.theta_pull
     theta = max(theta, 0.0)
     turn = rot_z(sign * theta)

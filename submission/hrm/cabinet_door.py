@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import cabinet_perception as cp
-from .cabinet_aim import door_link_points
+from .cabinet_aim import leaf_angle_seen
 from .cabinet_grasp import OpeningMotion, retry_grasp, slip_reason, slipped
 from .cabinet_memory import CabinetMemory, attempts_text, record_attempt
 from .cabinet_tuning import DOOR, GRASP, SIDE, DoorTuning, GraspTuning
@@ -85,13 +84,6 @@ class SwingDoor(OpeningMotion):
 
 def hook_press(memory: CabinetMemory, grasp: GraspTuning = GRASP) -> float:
     return grasp.edge_hook_press if memory.hook_offset > 0 else grasp.hook_press
-
-
-def leaf_angle_seen(obs, memory: CabinetMemory, tuning: DoorTuning = DOOR) -> float | None:
-    """The leaf's opening angle from its points, or None where they do not give a plausible one."""
-    theta = cp.door_angle(door_link_points(obs), None, memory.door, memory.normal0)
-    low, high = tuning.plausible_angle
-    return theta if theta is not None and low < theta < high else None
 
 
 def hook_came_off(obs, memory: CabinetMemory, hand_angle: float, tuning: DoorTuning = DOOR) -> float | None:

@@ -5,7 +5,7 @@ leaf is open far enough, any hold lost hands over to the sweep from behind its f
 from __future__ import annotations
 
 from .cabinet_aim import estimate_door_geometry, hook_the_edge, reaim_at_door_handle, set_base_target
-from .cabinet_memory import CabinetMemory, opening_mode
+from .cabinet_memory import CabinetMemory, last_outcome, opening_mode
 from .cabinet_tuning import GRASP, GraspTuning
 from .core import Context
 
@@ -18,11 +18,15 @@ def grip_failures(memory: CabinetMemory) -> int:
     return sum(1 for a in memory.attempts if a.startswith("grip: ") and ("closed on nothing" in a or "slipped" in a))
 
 
+def handle_width(memory: CabinetMemory) -> float:
+    """The handle's extent across the fingers' opening (lateral for a vertical handle, else vertical)."""
+    est = memory.handle
+    return float(est.extent_t if est.vertical else est.extent_z)
+
+
 def too_wide_to_pinch(memory: CabinetMemory, tuning: GraspTuning = GRASP) -> bool:
     """The handle is wider, across the fingers' opening, than the open hand: no grip can close round it."""
-    est = memory.handle
-    across = est.extent_t if est.vertical else est.extent_z
-    return across > tuning.max_pinch_width
+    return handle_width(memory) > tuning.max_pinch_width
 
 
 def too_shallow_to_pinch(memory: CabinetMemory, tuning: GraspTuning = GRASP) -> bool:
@@ -34,7 +38,7 @@ def next_door_mode(memory: CabinetMemory, tuning: GraspTuning = GRASP) -> str:
     mode = opening_mode(memory)
     if mode != "grip":
         return mode
-    if memory.last_outcome == "closed on nothing" and too_shallow_to_pinch(memory, tuning):
+    if last_outcome(memory) == "closed on nothing" and too_shallow_to_pinch(memory, tuning):
         return "edge hook"
     if too_wide_to_pinch(memory, tuning) or grip_failures(memory) >= GRIP_FAILURES_BEFORE_HOOK:
         return "edge hook"
@@ -54,19 +58,12 @@ def start_door_attempts(ctx: Context, tuning: GraspTuning = GRASP) -> None:
                        "hook its far side")
 
 
-def handle_width(memory: CabinetMemory) -> float:
-    est = memory.handle
-    return float(est.extent_t if est.vertical else est.extent_z)
-
-
 def reaim_for_next_door_attempt(ctx: Context, tuning: GraspTuning = GRASP) -> None:
     """After a back-off: switch the opening mode where the failures call for it, then re-aim at the handle of
     the partly open leaf."""
     memory = ctx.memory
     if opening_mode(memory) == "grip" and next_door_mode(memory, tuning) == "edge hook":
         hook_the_edge(memory, tuning)
-        ctx.log.append(f"step {ctx.step}: next attempts hook the handle's far side ({memory.last_outcome})")
+        ctx.log.append(f"step {ctx.step}: next attempts hook the handle's far side ({last_outcome(memory)})")
     reaim_at_door_handle(ctx, tuning)
 
-
-__all__ = ["next_door_mode", "start_door_attempts", "reaim_for_next_door_attempt"]

@@ -32,7 +32,6 @@ class CabinetMemory:
     retries: int = 0
     # how each attempt at the part went, in order: "<opening mode>: <how it ended>" (see record_attempt)
     attempts: list = field(default_factory=list)
-    last_outcome: str = ""  # how the last attempt ended (its outcome in `attempts`, without the mode)
     extra_depth: float = 0.0  # m further in (or out) than the grasp, this attempt
     extra_offset: float = 0.0  # m across a flush pull's hole, this attempt
     tried: set = field(default_factory=set)  # keys of the grasp candidates tried (grasp_candidates.GraspCandidate.key)
@@ -71,7 +70,11 @@ def opening_mode(memory: CabinetMemory) -> str:
 
 def record_attempt(memory: CabinetMemory, outcome: str, mode: str | None = None) -> None:
     memory.attempts.append(f"{mode or opening_mode(memory)}: {outcome}")
-    memory.last_outcome = outcome
+
+
+def last_outcome(memory: CabinetMemory) -> str:
+    """How the last attempt ended (its entry in `attempts` without the mode); "" before any."""
+    return memory.attempts[-1].split(": ", 1)[1] if memory.attempts else ""
 
 
 def attempts_text(memory: CabinetMemory) -> str:
