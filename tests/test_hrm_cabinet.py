@@ -8,6 +8,7 @@ from spec2021 import SINGLE_ARM_ACTION, SINGLE_ARM_AGENT
 from submission.hrm import cabinet as cab
 from submission.hrm import cabinet_aim as aim
 from submission.hrm import cabinet_door as cdoor
+from submission.hrm import cabinet_door_push as cpush
 from submission.hrm import cabinet_grasp as grasp
 from submission.hrm import cabinet_memory as cmem
 from submission.hrm import cabinet_perception as cp
@@ -63,6 +64,16 @@ def test_front_normal_ignores_a_drawer_tray_behind_the_front():
     tray = np.column_stack([np.linspace(-0.3, 0.1, 400), np.full(400, 0.35), np.full(400, 0.45)])
     n = cp.front_normal(np.vstack([face, tray]), face[:3], np.array([-1.6, 0.5]))
     assert n @ np.array([-1.0, 0, 0]) > 0.999
+
+
+def test_front_normal_of_a_leaf_seen_obliquely_with_its_deep_side():
+    """A robot well off to one side sees the near edge of the leaf and its side, 9 cm deep: the first front layer
+    along the robot direction is a thin strip there, whose fit turns only part of the way to the true normal."""
+    face = panel(x=-0.3, y=(-0.45, 0.45), z=(0.1, 0.8), n=50)
+    side = np.column_stack([np.repeat(np.linspace(-0.3, -0.21, 12), 50), np.full(600, 0.45),
+                            np.tile(np.linspace(0.1, 0.8, 50), 12)])
+    n = cp.front_normal(np.vstack([face, side]), face[-5:], np.array([-1.7, 1.0]))
+    assert n @ np.array([-1.0, 0, 0]) > math.cos(math.radians(2))
 
 
 def test_front_normal_falls_back_toward_robot_with_few_points():
@@ -343,6 +354,15 @@ def test_grasp_depth_centres_pads_on_thin_bars_and_pinches_knob_rims():
     assert aim.grasp_depth(knob) == 0.0
 
 
+def test_a_thick_bar_is_gripped_round_its_middle():
+    """The pads centre on the bar (half its thickness in), up to a bar 6 cm thick: on a 4.3 cm moulded bar a grip
+    on its front curve slips."""
+    bar_of = lambda thickness: cp.HandleEstimate(np.zeros(3), 0.0, thickness, 0.5, True, 30)
+    pad_centre = lambda est: aim.grasp_depth(est) + tuning.GRASP.pad_length / 2
+    assert pad_centre(bar_of(0.043)) == pytest.approx(0.043 / 2 + tuning.GRASP.pad_clearance, abs=0.003)
+    assert pad_centre(bar_of(0.043)) > pad_centre(bar_of(0.025)) + 0.008
+
+
 # -------------------------------------------------------------------------------------- flush pulls (hook)
 
 
@@ -425,6 +445,35 @@ def test_sweep_waits_unless_a_wide_open_leaf_lost_its_grasp():
     from submission.hrm.core import Context
 
     assert sweep(Context(obs, plan.layout, plan.memory, 0, plan.log, plan)) is None and sweep.done
+
+
+def test_the_hinge_depth_from_a_gripped_handles_path():
+    """A handle gripped 0.8 m from an axis 9.5 cm deeper than the leaf suggested: its path says how much deeper."""
+    normal = np.array([-1.0, 0.0, 0.0])
+    estimated, true = np.array([-0.5, 0.63]), np.array([-0.405, 0.63])
+    tip0 = true + np.array([-0.12, -0.8])
+    tip = true + rotate_z(tip0[None, :] - true, -0.3)[0]
+    assert cdoor.hinge_depth_from_path(estimated, normal, tip0, tip) == pytest.approx(0.095, abs=1e-6)
+    assert cdoor.hinge_depth_from_path(estimated, normal, tip0, tip0) is None  # not moved: nothing to tell
+
+
+def test_the_edge_push_goes_in_beside_the_free_edge_and_pushes_it_toward_the_hinge():
+    """Into the gap beside the free edge, half way to the cabinet's front, then toward the hinge ahead of the
+    edge: never in front of the edge, so the hand stays on the edge and does not go round it."""
+    plan = cab.make_door_plan()
+    plan.act(make_obs(handle_axis="z", handle_center=(-0.33, -0.3, 0.6)))  # hinge on +y
+    m = plan.memory
+    push = next(t for t in plan.subtasks if isinstance(t, cpush.PushFreeEdge))
+    width, hinge = m.door.width, m.door.hinge
+    along, out = -m.door.hinge_sign * m.lateral0[:2], m.normal0[:2]
+    for theta in (0.6, 1.0, 1.5, 2.2):
+        edge_along, edge_out = width * math.cos(theta), width * math.sin(theta)
+        push.stage = "in"
+        going_in = push.target(m, theta) - hinge
+        assert going_in @ along > edge_along + 0.05 and 0.0 < going_in @ out < edge_out
+        push.stage = "push"
+        pushing = push.target(m, theta) - hinge
+        assert pushing @ along < edge_along - 0.05 and 0.0 < pushing @ out < edge_out
 
 
 def test_a_failed_episode_names_what_the_plan_tried():

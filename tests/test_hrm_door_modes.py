@@ -135,7 +135,7 @@ def write_strip_door(root, model_id: str, width: float, standoff: float) -> None
     (root / "meta" / "info_cabinet_door_train.json").write_text(json.dumps({model_id: info}))
 
 
-def test_a_door_no_grip_can_hold_opens_on_the_edge_hook(tmp_path, monkeypatch):
+def test_a_door_no_grip_can_hold_is_cracked_by_the_edge_hook_and_pushed_open(tmp_path, monkeypatch):
     import maniskill2021
     from maniskill2021.evaluation import load_policy
     from maniskill2021.evaluation.episodes import run_episode
@@ -150,4 +150,8 @@ def test_a_door_no_grip_can_hold_opens_on_the_edge_hook(tmp_path, monkeypatch):
     finally:
         env.close()
     assert result.success, result.failure
-    assert policy.status["opening_mode"] == "edge hook" and "attempts" not in policy.status
+    # hooked from the first attempt (no grip tried), then pushed on its free edge from beside it
+    assert policy.status["opening_mode"] == "edge push"
+    modes = [a.split(":")[0] for a in policy.status["attempts"]]
+    assert modes[0] == "edge hook" and "grip" not in modes
+    assert "handed over to the edge push" in policy.status["attempts"][0]

@@ -11,11 +11,13 @@ A failed grasp or a slip is a transition back to Backoff (open, retreat along th
 handle's new position, try at another depth); after `max_retries` the plan goes to HoldStill and records why.
 PullDrawer backs the base along the front normal with the hand fixed in the base frame; SwingDoor drives hand
 and base together along the arc about the estimated hinge, turning with the leaf, and a grasp lost in mid-swing
-hands over to SweepLeaf (behind the free edge).
+hands over to SweepLeaf (behind the free edge); a leaf cracked by an edge hook (a handle no grip can hold) hands
+over to PushFreeEdge (the free edge pushed from the gap beside it).
 
 This module puts the plans together; their parts are modules of their own: the numbers (cabinet_tuning), what
 the sub-tasks share (cabinet_memory), where they aim (cabinet_aim), the grasp sequence (cabinet_grasp), the
-drawer's and the door's opening motions (cabinet_drawer, cabinet_door), and perception (cabinet_perception).
+drawer's and the door's opening motions (cabinet_drawer, cabinet_door, cabinet_door_push), the door's
+opening modes (cabinet_door_modes), and perception (cabinet_perception).
 """
 from __future__ import annotations
 
@@ -26,6 +28,7 @@ from spec2021 import SINGLE_ARM_ACTION
 from .cabinet_aim import reaim_at_handle
 from .cabinet_door import SweepLeaf, SwingDoor
 from .cabinet_door_modes import reaim_for_next_door_attempt, start_door_attempts
+from .cabinet_door_push import PushFreeEdge
 from .cabinet_drawer import PullDrawer
 from .cabinet_grasp import Approach, Backoff, Close, HoldStill, HookBehindLip, Insert, Perceive, PreGrasp
 from .cabinet_memory import CabinetMemory
@@ -47,5 +50,5 @@ def make_drawer_plan() -> Plan:
 
 @plan_for_task("OpenCabinetDoor")
 def make_door_plan() -> Plan:
-    return Plan(grasp_steps(start_door_attempts, reaim_for_next_door_attempt) + [SwingDoor(), SweepLeaf(), HoldStill()],
+    return Plan(grasp_steps(start_door_attempts, reaim_for_next_door_attempt) + [SwingDoor(), SweepLeaf(), PushFreeEdge(), HoldStill()],
                 SINGLE_ARM_ACTION, idle_fingers=-1.0, memory=CabinetMemory)

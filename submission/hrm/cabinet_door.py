@@ -2,9 +2,12 @@
 mid-swing, sweep the leaf open from behind its free edge."""
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from .cabinet_aim import leaf_angle_seen
+from .cabinet_door_push import EDGE_PUSH, PushFreeEdge, start_edge_push
 from .cabinet_grasp import OpeningMotion, retry_grasp, slip_reason, slipped
 from .cabinet_memory import CabinetMemory, attempts_text, record_attempt
 from .cabinet_tuning import DOOR, GRASP, SIDE, DoorTuning, GraspTuning
@@ -29,8 +32,10 @@ class SwingDoor(OpeningMotion):
         tip = obs.tip_center(SIDE)
         if not self.start:
             self.start = {"rel": tip[:2] - hinge, "z": tip[2], "rot": memory.rot, "yaw": memory.yaw_t,
-                          "theta": memory.theta_grasp}
+                          "theta": memory.theta_grasp, "tip": tip[:2].copy(), "hinge_checked": memory.hook is not None}
         start = self.start
+        if not start["hinge_checked"]:
+            hinge = self.correct_hinge_depth(memory, tip[:2])
         radius0 = float(np.linalg.norm(start["rel"]))
         radius = float(np.linalg.norm(tip[:2] - hinge))
         swung = sign * signed_angle(start["rel"], tip[:2] - hinge)  # opening since the grasp
@@ -68,6 +73,11 @@ class SwingDoor(OpeningMotion):
                 ctx.goto(SweepLeaf, f"{slip_reason(memory)} at {theta:.2f} rad: sweep it open from behind")
                 return ctx.zeros(1.0)
             return retry_grasp(ctx, self, slip_reason(memory), self.grasp)
+        if memory.hook_offset > 0 and theta >= tuning.edge_push_from:  # cracked: a push is faster than the hook
+            record_attempt(memory, f"cracked the leaf to {theta:.2f} rad, handed over to the {EDGE_PUSH}")
+            start_edge_push(memory, theta)
+            ctx.goto(PushFreeEdge, f"the edge hook cracked the leaf to {theta:.2f} rad: push its free edge open")
+            return ctx.zeros(-1.0)
         memory.theta_pull = theta
         history, window = self.history, tuning.stall_window
         step = self.steps + 1
@@ -80,6 +90,33 @@ class SwingDoor(OpeningMotion):
                             else f"out of swing steps at {theta:.2f} rad")
             return None
         return np.clip(action, -1, 1)
+
+
+    def correct_hinge_depth(self, memory: CabinetMemory, tip_xy: np.ndarray) -> np.ndarray:
+        """Once a gripped leaf has turned far enough to tell, move the hinge to the depth its handle's path says
+        (the leaf's thickness, unseen while it is closed, puts the axis anywhere up to ~10 cm behind the face) and
+        carry on about it; the hinge as used from now on."""
+        start, door, tuning = self.start, memory.door, self.tuning
+        moved = float(np.linalg.norm(tip_xy - start["tip"]))
+        if moved < tuning.hinge_fit_travel:
+            return door.hinge
+        start["hinge_checked"] = True
+        behind = hinge_depth_from_path(door.hinge, memory.normal0, start["tip"], tip_xy)
+        if behind is None or not tuning.hinge_fit_min < abs(behind) <= tuning.hinge_fit_max:
+            return door.hinge
+        memory.door = replace(door, hinge=door.hinge - behind * memory.normal0[:2])
+        start["rel"] = start["tip"] - memory.door.hinge
+        return memory.door.hinge
+
+
+def hinge_depth_from_path(hinge: np.ndarray, normal: np.ndarray, tip0: np.ndarray, tip: np.ndarray) -> float | None:
+    """How far behind `hinge` (along -normal) lies the axis about which a gripped handle went from tip0 to tip
+    (both on one circle about it; the hinge's lateral place, from the leaf's edge, is taken as right)."""
+    a, b = tip - hinge, tip0 - hinge
+    denominator = 2.0 * float((a - b) @ normal[:2])
+    if abs(denominator) < 1e-6:
+        return None
+    return float((b @ b - a @ a) / denominator)
 
 
 def hook_press(memory: CabinetMemory, grasp: GraspTuning = GRASP) -> float:
@@ -127,8 +164,8 @@ class SweepLeaf(SubTask):
 
     def act(self, ctx):
         obs, memory, layout, tuning = ctx.obs, ctx.memory, ctx.layout, self.tuning
-        if memory.sweep_from is None:
-            return None  # the swing ended by itself
+        if memory.sweep_from is None or memory.sweep_mode != "sweep":
+            return None  # the swing ended by itself, or handed over to the edge push
         theta = self.leaf_angle(ctx)
         self.history.append(theta)
         width = memory.door.width
@@ -145,7 +182,7 @@ class SweepLeaf(SubTask):
             waypoints = {"round": [self.leaf_point(memory, theta, beyond, -tuning.sweep_clearance),
                                    self.leaf_point(memory, theta, beyond, tuning.sweep_behind)],
                          "behind": [self.leaf_point(memory, theta, tuning.sweep_radius * width, tuning.sweep_behind)],
-                         "push": [self.leaf_point(memory, min(theta + tuning.lead, tuning.goal), tuning.sweep_radius * width,
+                         "push": [self.leaf_point(memory, min(theta + tuning.sweep_lead, tuning.goal), tuning.sweep_radius * width,
                                                   -tuning.sweep_press)]}[self.stage]
         error = np.inf
         if waypoints:

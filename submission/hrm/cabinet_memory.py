@@ -43,7 +43,8 @@ class CabinetMemory:
     door_sign: float = 1.0  # the sign of the rotation about +z that opens the leaf
     theta_grasp: float = 0.0  # the leaf's angle when this grasp was made
     theta_pull: float = 0.0  # the leaf's angle at the last step of the swing
-    sweep_from: Optional[float] = None  # the angle at which a lost grasp handed over to SweepLeaf; None: no sweep
+    sweep_from: Optional[float] = None  # the angle at which the opening handed over to a sweep; None: no sweep
+    sweep_mode: str = "sweep"  # which: "sweep" (SweepLeaf, behind the leaf) or "edge push" (PushFreeEdge)
     # the door's rest geometry (at the first grasp), which a re-aim turns about the hinge
     normal0: Optional[np.ndarray] = None
     lateral0: Optional[np.ndarray] = None
@@ -59,10 +60,10 @@ class CabinetMemory:
 
 def opening_mode(memory: CabinetMemory) -> str:
     """How the current attempt opens the part: a grip on the handle, closed fingers hooked behind a flush pull's
-    lip, closed fingers pressed on the far side of a handle they cannot pinch (an edge hook), or, once a lost hold
-    handed over, the sweep from behind the leaf."""
+    lip, closed fingers pressed on the far side of a handle they cannot pinch (an edge hook), or, once the opening
+    handed over, the sweep from behind the leaf or the push on its free edge from the gap beside it."""
     if memory.sweep_from is not None:
-        return "sweep"
+        return memory.sweep_mode
     if memory.hook is None:
         return "grip"
     return "edge hook" if memory.hook_offset > 0 else "hook"

@@ -20,6 +20,8 @@ class PerceptionTuning:
     front_layer_m: float = 0.03
     front_min_points: int = 10
     front_min_robot_cos: float = 0.5  # a fitted normal more than 60 degrees off the robot direction is implausible
+    front_fit_rounds: int = 8
+    front_fit_settled_cos: float = 0.99985  # a refit turning the normal less than 1 degree: settled
     handle_outer_layer_m: float = 0.025  # the graspable bar: handle points this close to the outermost
     handle_extent_percentiles: tuple[float, float] = (3.0, 97.0)
     vertical_aspect: float = 1.3  # a handle (or hole) this many times taller than wide is vertical
@@ -84,7 +86,9 @@ def front_normal(link_pts: np.ndarray, handle_pts: np.ndarray, robot_xy: np.ndar
         return to_robot
     pts = subsample(link_pts)
     n = to_robot
-    for _ in range(2):  # fit, keep the front layer along the current normal, refit
+    # fit, keep the front layer along the current normal, refit: seen obliquely, the first layer is a thin strip
+    # along the near edge whose fit turns only part of the way toward the true normal, so refit until it settles
+    for _ in range(tuning.front_fit_rounds):
         depth = pts @ n
         layer = pts[depth > np.percentile(depth, tuning.front_layer_percentile) - tuning.front_layer_m]
         if len(layer) < tuning.front_min_points:
@@ -95,7 +99,10 @@ def front_normal(link_pts: np.ndarray, handle_pts: np.ndarray, robot_xy: np.ndar
             normal = -normal
         if normal @ to_robot < tuning.front_min_robot_cos:  # implausible: keep the prior
             break
+        settled = normal @ n > tuning.front_fit_settled_cos
         n = normal
+        if settled:
+            break
     return n
 
 

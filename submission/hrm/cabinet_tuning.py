@@ -18,9 +18,9 @@ class GraspTuning:
     approach_max_drop: float = 0.35  # how far below the shoulder the waiting hand may reach for a low handle
     pad_length: float = 0.0195  # the finger pads span [tip, tip + pad_length] along the approach axis
     knob_size: tuple[float, float] = (0.06, 1.4)  # a handle shorter than this and this squat is a knob
-    bar_radius: tuple[float, float] = (0.004, 0.015)  # a bar's radius from its thin extent, within these bounds
+    bar_radius: tuple[float, float] = (0.004, 0.03)  # a bar's radius from its thin extent, within these bounds
     pad_clearance: float = 0.002
-    depth_range: tuple[float, float] = (-0.006, 0.008)  # grasp depth behind the handle's outer surface
+    depth_range: tuple[float, float] = (-0.006, 0.022)  # grasp depth behind the handle's outer surface
     retry_depths: tuple[float, ...] = (0.0, -0.006, 0.008, 0.0)  # extra insertion per grasp attempt
     max_retries: int = 3
     finger_closed: float = 0.002  # a finger qpos below this means the hand closed on nothing
@@ -95,6 +95,12 @@ class DoorTuning:
     goal: float = 3.0  # rad: at or beyond any upper limit (kitchen cabinets swing to 3.0); the swing ends when the door stalls at its limit
     goal_margin: float = 0.02
     slip_radius: float = 0.08  # the tip left the hinge circle by this much: the grasp slipped
+    # the hinge's depth from the gripped handle's path, once it has moved this far (m): a deeper axis than the leaf
+    # at rest suggests by more than hinge_fit_min (a 1.3x microwave's: 9.5 cm behind the face) is taken, up to
+    # hinge_fit_max; smaller corrections are noise of the grip
+    hinge_fit_travel: float = 0.12
+    hinge_fit_min: float = 0.02
+    hinge_fit_max: float = 0.15
     stall_window: int = 8
     stall_progress: float = 0.02
     stall_min_angle: float = 1.2
@@ -111,9 +117,26 @@ class DoorTuning:
     sweep_clearance: float = 0.1  # m: round the free edge this far beyond it and off its front face
     sweep_behind: float = 0.06  # m: off the back face before pushing
     sweep_press: float = 0.02  # m: the push target lies this far inside the leaf
+    # rad: the push target's lead along the arc; a push needs no friction cone: at twice the grip's, the tall strip
+    # door swept from ~0.5 rad opens on 4 of 4 levels (200-203) by step 179-188, against 2 at 0.15, by step 193-199
+    sweep_lead: float = 0.3
     sweep_release_steps: int = 5
     sweep_waypoint_steps: int = 12
     sweep_reached: float = 0.03  # m
+    # an edge hook hands the leaf to PushFreeEdge once it has cracked it this far (rad; measured on the tall strip door
+    # of the development set, levels 200-203: handed over at 0.15 rad the hook had spent 60 steps there, and 3 of 4
+    # levels ran out of time; at 0.03, 3 of 4 open by step 156-165)
+    edge_push_from: float = 0.03
+    edge_push_lead: float = 0.4  # rad: the pull's and the push's target lead the leaf by this along the edge's path
+    edge_pull_below: float = 0.04  # m: the pull's target lies this much deeper than the edge's place ahead
+    edge_push_gap_from: float = 0.6  # rad: from here the hand goes into the gap; below, it pulls on the edge's side
+    edge_push_clearance: float = 0.06  # m beyond the free edge while going round it and in (the hand is 6 cm thick)
+    edge_push_front: float = 0.10  # m in front of the free edge before going in
+    edge_push_depth_share: float = 0.5  # into the gap behind the free edge: this share of the edge's depth
+    edge_push_press: float = 0.01  # m: the push target lies this far inside the edge's path, toward the hinge
+    # rad: the most the leaf's measured angle may move in a step of the pull or push (the hand in front of the leaf
+    # spoils the measurement: single readings of 2.3 rad on a leaf at 0.7)
+    edge_push_angle_step: float = 0.1
     regrasp_match: float = 0.08  # a re-seen handle this close to the predicted one replaces it
     # a hooked leaf (no grip: the fingers cannot feel it go) measured this far behind the hand has come off the hook
     hook_lag: float = 0.25
