@@ -73,10 +73,11 @@ class SwingDoor(OpeningMotion):
                 ctx.goto(SweepLeaf, f"{slip_reason(memory)} at {theta:.2f} rad: sweep it open from behind")
                 return ctx.zeros(1.0)
             return retry_grasp(ctx, self, slip_reason(memory), self.grasp)
-        if memory.hook_offset > 0 and theta >= tuning.edge_push_from:  # cracked: a push is faster than the hook
-            record_attempt(memory, f"cracked the leaf to {theta:.2f} rad, handed over to the {EDGE_PUSH}")
-            start_edge_push(memory, theta)
-            ctx.goto(PushFreeEdge, f"the edge hook cracked the leaf to {theta:.2f} rad: push its free edge open")
+        cracked = leaf_angle_seen(obs, memory, tuning) if memory.hook_offset > 0 else None
+        if cracked is not None and cracked >= tuning.edge_push_from:  # the leaf moved: a push is faster than the hook
+            record_attempt(memory, f"cracked the leaf to {cracked:.2f} rad, handed over to the {EDGE_PUSH}")
+            start_edge_push(memory, cracked)
+            ctx.goto(PushFreeEdge, f"the edge hook cracked the leaf to {cracked:.2f} rad: push its free edge open")
             return ctx.zeros(-1.0)
         memory.theta_pull = theta
         history, window = self.history, tuning.stall_window

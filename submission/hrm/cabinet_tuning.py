@@ -123,9 +123,10 @@ class DoorTuning:
     sweep_release_steps: int = 5
     sweep_waypoint_steps: int = 12
     sweep_reached: float = 0.03  # m
-    # an edge hook hands the leaf to PushFreeEdge once it has cracked it this far (rad; measured on the tall strip door
-    # of the development set, levels 200-203: handed over at 0.15 rad the hook had spent 60 steps there, and 3 of 4
-    # levels ran out of time; at 0.03, 3 of 4 open by step 156-165)
+    # an edge hook hands the leaf to PushFreeEdge once the leaf is seen open this far (rad; measured on the tall strip
+    # door of the development set, levels 200-203: handed over at 0.15 rad the hook had spent 60 steps there, and 3 of
+    # 4 levels ran out of time; at 0.03 of the hand's angle 3 of 4 opened, and the fourth's leaf had not moved yet;
+    # at 0.03 of the leaf's seen angle 4 of 4, by step 170-185)
     edge_push_from: float = 0.03
     edge_push_lead: float = 0.4  # rad: the pull's and the push's target lead the leaf by this along the edge's path
     edge_pull_below: float = 0.04  # m: the pull's target lies this much deeper than the edge's place ahead
