@@ -9,7 +9,7 @@ import numpy as np
 from ..observation import Observation
 from . import cabinet_perception as cp
 from . import grasp_candidates as gc
-from .cabinet_memory import CabinetMemory
+from .cabinet_memory import CabinetMemory, is_edge_hook
 from .cabinet_tuning import DOOR, GRASP, SIDE, DoorTuning, GraspTuning
 from .core import Context
 from .motion import rot_z
@@ -40,7 +40,7 @@ def hook_direction(est: cp.HandleEstimate, lateral: np.ndarray) -> np.ndarray:
 def hook_travel(memory: CabinetMemory, tuning: GraspTuning = GRASP) -> float:
     """How far the closed fingertips move across once in: behind a flush pull's lip, or, for an edge hook, from
     beside the handle into its far side (blocked there, the arm's servo presses on it)."""
-    if memory.hook_offset > 0:
+    if is_edge_hook(memory):
         return tuning.edge_hook_travel
     est = memory.handle
     across = est.extent_t if memory.hook @ cp.UP < 0.5 else est.extent_z

@@ -8,8 +8,8 @@ import numpy as np
 
 from .cabinet_aim import leaf_angle_seen
 from .cabinet_door_push import EDGE_PUSH, PushFreeEdge, start_edge_push
-from .cabinet_grasp import OpeningMotion, retry_grasp, slip_reason, slipped
-from .cabinet_memory import CabinetMemory, attempts_text, record_attempt
+from .cabinet_grasp import OpeningMotion, reach_from_rest_stance, retry_grasp, slip_reason, slipped, stopped_moving
+from .cabinet_memory import SWEEP, CabinetMemory, attempts_text, is_edge_hook, record_attempt
 from .cabinet_tuning import DOOR, GRASP, SIDE, DoorTuning, GraspTuning
 from .core import SubTask
 from .motion import arm_servo, base_servo, lift_servo, rot_2d, rot_z, signed_angle
@@ -47,7 +47,7 @@ class SwingDoor(OpeningMotion):
             lead *= tuning.slow_lead_factor
         elif theta >= tuning.slow_until:  # past the limits the slow phase guards: catch up, as far as the arm reaches
             lead = min(lead * tuning.far_lead_factor, tuning.far_max_lead_distance / max(radius0, 0.1))
-        if memory.hook_offset > 0:  # pulled by friction alone: the pull along the arc must stay inside its cone
+        if is_edge_hook(memory):  # pulled by friction alone: the pull along the arc must stay inside its cone
             lead *= tuning.edge_hook_lead_factor
         command = min(swung + lead, tuning.goal - start["theta"])
         target_xy = hinge + rot_2d(sign * command) @ start["rel"] * (0.5 * (radius0 + radius) / max(radius0, 1e-6))
@@ -57,13 +57,12 @@ class SwingDoor(OpeningMotion):
         lift_servo(obs, layout, action, memory.lift)
         press = 0.0 if memory.hook is None else hook_press(memory, self.grasp) * rot_z(sign * swung) @ memory.hook
         arm_servo(obs, layout, action, SIDE, np.r_[target_xy, start["z"]] + press, rot_z(sign * command) @ start["rot"])
-        lost_hook = hook_came_off(obs, memory, theta, tuning)
+        leaf = leaf_angle_seen(obs, memory, tuning) if memory.hook is not None else None  # hooked: no fingers to feel it
+        lost_hook = hook_came_off(leaf, theta, tuning)
         if lost_hook is not None:
             theta = lost_hook  # where the leaf is: the sweep and the re-aim start from there
         if slipped(obs, memory, self.grasp) or abs(radius - radius0) > tuning.slip_radius or lost_hook is not None:
-            history, window = self.history, tuning.stall_window
-            halted = len(history) > window and history[-1] - history[-1 - window] < tuning.stall_progress
-            if theta > tuning.slow_from and halted:  # torn off at the limit, the leaf stopped: let go, stay still
+            if theta > tuning.slow_from and stopped_moving(self.history, tuning):  # torn off at the limit, the leaf stopped: let go, stay still
                 memory.finger_hold = 1.0
                 self.failure = f"the grasp came off at {theta:.2f} rad, the leaf stopped there: let go"
                 return None
@@ -73,17 +72,15 @@ class SwingDoor(OpeningMotion):
                 ctx.goto(SweepLeaf, f"{slip_reason(memory)} at {theta:.2f} rad: sweep it open from behind")
                 return ctx.zeros(1.0)
             return retry_grasp(ctx, self, slip_reason(memory), self.grasp)
-        cracked = leaf_angle_seen(obs, memory, tuning) if memory.hook_offset > 0 else None
+        cracked = leaf if is_edge_hook(memory) else None
         if cracked is not None and cracked >= tuning.edge_push_from:  # the leaf moved: a push is faster than the hook
             record_attempt(memory, f"cracked the leaf to {cracked:.2f} rad, handed over to the {EDGE_PUSH}")
             start_edge_push(memory, cracked)
             ctx.goto(PushFreeEdge, f"the edge hook cracked the leaf to {cracked:.2f} rad: push its free edge open")
             return ctx.zeros(-1.0)
         memory.theta_pull = theta
-        history, window = self.history, tuning.stall_window
         step = self.steps + 1
-        stalled = (step > tuning.min_steps and len(history) > window and history[-1] - history[-1 - window] < tuning.stall_progress
-                   and theta > tuning.stall_min_angle)
+        stalled = step > tuning.min_steps and stopped_moving(self.history, tuning) and theta > tuning.stall_min_angle
         if theta >= tuning.goal - tuning.goal_margin or stalled or step > tuning.max_steps:
             # why the swing ended: reported by the evaluator only if the episode then fails
             self.failure = (f"the leaf stopped at {theta:.2f} rad (taken for its limit)" if stalled
@@ -121,15 +118,12 @@ def hinge_depth_from_path(hinge: np.ndarray, normal: np.ndarray, tip0: np.ndarra
 
 
 def hook_press(memory: CabinetMemory, grasp: GraspTuning = GRASP) -> float:
-    return grasp.edge_hook_press if memory.hook_offset > 0 else grasp.hook_press
+    return grasp.edge_hook_press if is_edge_hook(memory) else grasp.hook_press
 
 
-def hook_came_off(obs, memory: CabinetMemory, hand_angle: float, tuning: DoorTuning = DOOR) -> float | None:
-    """A hooked leaf that stays behind the hand (the hand's angle about the hinge) by more than hook_lag: the
-    leaf's angle; else None (gripped, or still on the hook)."""
-    if memory.hook is None:
-        return None
-    leaf = leaf_angle_seen(obs, memory, tuning)
+def hook_came_off(leaf: float | None, hand_angle: float, tuning: DoorTuning = DOOR) -> float | None:
+    """A hooked leaf (its seen angle `leaf`; None: gripped, or not seen) that stays behind the hand (the hand's
+    angle about the hinge) by more than hook_lag: the leaf's angle; else None (gripped, or still on the hook)."""
     return leaf if leaf is not None and hand_angle - leaf > tuning.hook_lag else None
 
 
@@ -165,14 +159,13 @@ class SweepLeaf(SubTask):
 
     def act(self, ctx):
         obs, memory, layout, tuning = ctx.obs, ctx.memory, ctx.layout, self.tuning
-        if memory.sweep_from is None or memory.sweep_mode != "sweep":
+        if memory.sweep_from is None or memory.sweep_mode != SWEEP:
             return None  # the swing ended by itself, or handed over to the edge push
         theta = self.leaf_angle(ctx)
         self.history.append(theta)
         width = memory.door.width
         action = ctx.zeros(-1.0)
         lift_servo(obs, layout, action, memory.lift)
-        z = memory.grasp0[2]
         if self.stage == "release":  # open and pull the hand straight back off the handle
             action[layout.fingers(SIDE)] = 1.0
             hand = obs.hand_pose(SIDE)
@@ -188,9 +181,7 @@ class SweepLeaf(SubTask):
         error = np.inf
         if waypoints:
             target = waypoints[min(self.stage_steps // tuning.sweep_waypoint_steps, len(waypoints) - 1)]
-            base_xy = target - (rot_z(memory.yaw0) @ np.asarray(self.grasp.reach))[:2]
-            base_servo(obs, layout, action, base_xy, memory.yaw0, gain=tuning.base_gain, yaw_gain=tuning.base_gain)
-            error = arm_servo(obs, layout, action, SIDE, np.r_[target, z], memory.rot0)
+            error = reach_from_rest_stance(obs, layout, action, memory, target, memory.rot0, tuning.base_gain, self.grasp)
         self.stage_steps += 1
         if self.stage == "release":
             stage_done = self.stage_steps >= tuning.sweep_release_steps
@@ -204,11 +195,9 @@ class SweepLeaf(SubTask):
         if stage_done:
             self.stage = {"release": "round", "round": "behind", "behind": "push"}[self.stage]
             self.stage_steps = 0
-        window = tuning.stall_window
-        stalled = self.stage == "push" and self.stage_steps > tuning.min_steps and len(self.history) > window and (
-            self.history[-1] - self.history[-1 - window] < tuning.stall_progress)
+        stalled = self.stage == "push" and self.stage_steps > tuning.min_steps and stopped_moving(self.history, tuning)
         if theta >= tuning.goal - tuning.goal_margin or stalled:
-            record_attempt(memory, f"from {memory.sweep_from:.2f} to {theta:.2f} rad", mode="sweep")
+            record_attempt(memory, f"from {memory.sweep_from:.2f} to {theta:.2f} rad", mode=SWEEP)
             self.failure = (f"swept the leaf from {memory.sweep_from:.2f} to {theta:.2f} rad, where it stopped; "
                             f"attempts: {attempts_text(memory)}")
             memory.finger_hold = -1.0

@@ -14,10 +14,11 @@ import numpy as np
 
 from . import cabinet_perception as cp
 from .cabinet_aim import leaf_angle_seen
+from .cabinet_grasp import reach_from_rest_stance, stopped_moving
 from .cabinet_memory import CabinetMemory, attempts_text, record_attempt
 from .cabinet_tuning import DOOR, GRASP, SIDE, DoorTuning, GraspTuning
 from .core import SubTask
-from .motion import arm_servo, base_servo, lift_servo, rot_z
+from .motion import lift_servo
 
 EDGE_PUSH = "edge push"
 
@@ -72,7 +73,7 @@ class PushFreeEdge(SubTask):
 
     def reset(self):
         super().reset()
-        self.stage, self.stage_steps, self.theta, self.history = None, 0, None, []
+        self.stage, self.stage_steps, self.theta, self.history = "pull", 0, None, []
 
     def leaf_angle(self, ctx) -> float:
         """The leaf's angle as seen, held while the hand goes round and in (nothing drives the leaf then, and the
@@ -119,23 +120,17 @@ class PushFreeEdge(SubTask):
         if memory.sweep_mode != EDGE_PUSH:
             return None  # no hand-over to this push
         theta = self.leaf_angle(ctx)
-        if self.stage is None:
-            self.stage = "pull"
         self.history.append(theta)
         action = ctx.zeros(-1.0)
         lift_servo(obs, layout, action, memory.lift)
-        target = self.target(memory, theta)
-        base_xy = target - (rot_z(memory.yaw0) @ np.asarray(self.grasp.reach))[:2]
-        base_servo(obs, layout, action, base_xy, memory.yaw0, gain=tuning.base_gain, yaw_gain=tuning.base_gain)
         rotation = memory.rot0 if self.stage == "pull" else upright_hand(memory)
-        error = arm_servo(obs, layout, action, SIDE, np.r_[target, memory.grasp0[2]], rotation)
+        error = reach_from_rest_stance(obs, layout, action, memory, self.target(memory, theta), rotation, tuning.base_gain,
+                                       self.grasp)
         self.stage_steps += 1
         if self.stage_done(theta, error):
             self.stage = {"pull": "beside", "beside": "in", "in": "push"}[self.stage]
             self.stage_steps = 0
-        window = tuning.stall_window
-        stalled = self.stage in ("pull", "push") and self.stage_steps > tuning.min_steps and len(self.history) > window and (
-            self.history[-1] - self.history[-1 - window] < tuning.stall_progress)
+        stalled = self.stage in ("pull", "push") and self.stage_steps > tuning.min_steps and stopped_moving(self.history, tuning)
         if theta >= tuning.goal - tuning.goal_margin or stalled:
             record_attempt(memory, f"from {memory.sweep_from:.2f} to {theta:.2f} rad", mode=EDGE_PUSH)
             self.failure = (f"pushed the leaf's free edge from {memory.sweep_from:.2f} to {theta:.2f} rad, where it "

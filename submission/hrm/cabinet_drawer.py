@@ -9,7 +9,7 @@ from ..kinematics import world_to_ego
 from ..observation import Observation
 from . import cabinet_perception as cp
 from .cabinet_aim import door_link_points
-from .cabinet_grasp import OpeningMotion, retry_grasp, slip_reason, slipped
+from .cabinet_grasp import OpeningMotion, retry_grasp, slip_reason, slipped, stopped_moving
 from .cabinet_memory import CabinetMemory
 from .cabinet_tuning import DRAWER, GRASP, SIDE, DrawerTuning, GraspTuning
 from .motion import arm_servo, base_servo
@@ -61,9 +61,8 @@ class PullDrawer(OpeningMotion):
             if opening is not None and opening > 0.0:
                 memory.grasp = memory.grasp + opening * normal
             return retry_grasp(ctx, self, slip_reason(memory), self.grasp)
-        history, window = self.history, tuning.stall_window
-        at_limit = (step > tuning.min_steps and len(history) > window and history[-1] - history[-1 - window] < tuning.stall_progress
-                    and history[-1] > tuning.stall_min_opening)
+        history = self.history
+        at_limit = step > tuning.min_steps and stopped_moving(history, tuning) and history[-1] > tuning.stall_min_opening
         if at_limit or step > tuning.max_steps:
             # why the pull ended: reported by the evaluator only if the episode then fails
             self.failure = (f"the drawer stopped at {history[-1]:.3f} m (taken for its limit)" if at_limit

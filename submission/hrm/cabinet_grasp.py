@@ -8,7 +8,7 @@ import numpy as np
 
 from ..observation import Observation
 from .cabinet_aim import aim_at_next_grasp, finger_command, hook_travel, perceive, reaim_at_handle
-from .cabinet_memory import CabinetMemory, attempts_text, record_attempt
+from .cabinet_memory import CabinetMemory, attempts_text, is_edge_hook, record_attempt
 from .cabinet_tuning import GRASP, SIDE, GraspTuning
 from .core import Context, SubTask
 from .motion import arm_servo, base_servo, hand_rotation_error, lift_servo, rot_z
@@ -213,7 +213,22 @@ def slipped(obs: Observation, memory: CabinetMemory, tuning: GraspTuning = GRASP
 def slip_reason(memory: CabinetMemory) -> str:
     if memory.hook is None:
         return "slipped while pulling"
-    return "the edge hook came off while pulling" if memory.hook_offset > 0 else "the hook slipped out of the pull while pulling"
+    return "the edge hook came off while pulling" if is_edge_hook(memory) else "the hook slipped out of the pull while pulling"
+
+
+def stopped_moving(history: list, tuning) -> bool:
+    """The measured opening gained less than tuning.stall_progress over the last tuning.stall_window steps."""
+    window = tuning.stall_window
+    return len(history) > window and history[-1] - history[-1 - window] < tuning.stall_progress
+
+
+def reach_from_rest_stance(obs: Observation, layout, action: np.ndarray, memory: CabinetMemory, target_xy: np.ndarray,
+                           rotation: np.ndarray, base_gain: float, tuning: GraspTuning = GRASP) -> float:
+    """Base facing the closed front (memory.yaw0) where it puts `target_xy` at the comfortable reach, fingertips
+    servoed there at the first grasp's height; returns the fingertips' distance from it."""
+    base_xy = target_xy - (rot_z(memory.yaw0) @ np.asarray(tuning.reach))[:2]
+    base_servo(obs, layout, action, base_xy, memory.yaw0, gain=base_gain, yaw_gain=base_gain)
+    return arm_servo(obs, layout, action, SIDE, np.r_[target_xy, memory.grasp0[2]], rotation)
 
 
 class OpeningMotion(SubTask):

@@ -8,6 +8,8 @@ import numpy as np
 
 from . import cabinet_perception as cp
 
+SWEEP = "sweep"  # the opening mode of SweepLeaf
+
 
 @dataclass
 class CabinetMemory:
@@ -44,7 +46,7 @@ class CabinetMemory:
     theta_grasp: float = 0.0  # the leaf's angle when this grasp was made
     theta_pull: float = 0.0  # the leaf's angle at the last step of the swing
     sweep_from: Optional[float] = None  # the angle at which the opening handed over to a sweep; None: no sweep
-    sweep_mode: str = "sweep"  # which: "sweep" (SweepLeaf, behind the leaf) or "edge push" (PushFreeEdge)
+    sweep_mode: str = SWEEP  # which: "sweep" (SweepLeaf, behind the leaf) or "edge push" (PushFreeEdge)
     # the door's rest geometry (at the first grasp), which a re-aim turns about the hinge
     normal0: Optional[np.ndarray] = None
     lateral0: Optional[np.ndarray] = None
@@ -58,6 +60,11 @@ class CabinetMemory:
         return opening_mode(self)
 
 
+def is_edge_hook(memory: CabinetMemory) -> bool:
+    """The current attempt presses closed fingers on the far side of a handle, or on the leaf's edge (an edge hook)."""
+    return memory.hook_offset > 0
+
+
 def opening_mode(memory: CabinetMemory) -> str:
     """How the current attempt opens the part: a grip on the handle, closed fingers hooked behind a flush pull's
     lip, closed fingers pressed on the far side of a handle they cannot pinch (an edge hook), or, once the opening
@@ -66,7 +73,7 @@ def opening_mode(memory: CabinetMemory) -> str:
         return memory.sweep_mode
     if memory.hook is None:
         return "grip"
-    return "edge hook" if memory.hook_offset > 0 else "hook"
+    return "edge hook" if is_edge_hook(memory) else "hook"
 
 
 def record_attempt(memory: CabinetMemory, outcome: str, mode: str | None = None) -> None:
