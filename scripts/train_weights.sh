@@ -13,6 +13,8 @@ RECIPE=weights/recipes/$ENV_ID.json
 WORKERS=${WORKERS:-1}
 # WEIGHTS_OUT=DIR writes the members into another folder (its own manifest.json), e.g. to evaluate before shipping.
 WEIGHTS_OUT=${WEIGHTS_OUT:-weights}
+# DEVICE=auto trains on CUDA where torch sees a GPU, else on the CPU; DEVICE=cpu gives the shipped members' bits.
+DEVICE=${DEVICE:-auto}
 [ -f "$RECIPE" ] || { echo "no recipe $RECIPE" >&2; exit 1; }
 
 # Each demo set of the recipe (clean HRM demos; DART sets with noise on the executed action), then every member
@@ -23,5 +25,5 @@ $PY tools/train_policy.py --recipe "$RECIPE" --demo-sets | while read -r demo_ar
 done
 for member in $($PY -c "import json; print(' '.join(m['file'] for m in json.load(open('$RECIPE'))['members']))"); do
   $PY tools/train_policy.py --recipe "$RECIPE" --member "$member" --out-dir "$WEIGHTS_OUT" \
-      --run-dir "runs/${member%.pt}" --resume
+      --run-dir "runs/${member%.pt}" --resume --device "$DEVICE"
 done

@@ -484,3 +484,44 @@ def test_a_failed_episode_names_what_the_plan_tried():
         "ended in SweepLeaf; attempts: " + "; ".join(tried))
     assert failure_with_attempts({"failure": "x; attempts: y", "attempts": ["y"]}) == "x; attempts: y"  # said once
     assert failure_with_attempts({"failure": "Perceive: no handle points visible"}) == "Perceive: no handle points visible"
+
+
+def waiting_hand_obs(mem, short_by: float):
+    """The scene of make_obs with the base `short_by` metres short of its grasp stance (facing the front, the lift
+    at its height) and the arm where Approach holds the hand waiting: only the base is off its target."""
+    from submission.hrm import bucket_perception as bp
+    from submission.hrm.motion import rot_z
+
+    g = tuning.GRASP
+    base = mem.base_xy - np.array([short_by, 0.0])
+    waiting = np.asarray(g.reach)[:2] - np.array([g.pre_grasp + g.approach_extra, 0.0])
+    drop = float(np.clip(mem.grasp[2] - (mem.lift + g.shoulder_z), -g.approach_max_drop, 0.0))
+    target = np.r_[rot_z(-mem.yaw_t)[:2, :2] @ waiting, mem.lift + g.shoulder_z + drop]
+    q, pos_err, _ = bp.solve_ik("right", mem.lift, target, rot_z(-mem.yaw_t) @ mem.rot, START_Q)
+    assert pos_err < 0.01
+    return make_obs(base=tuple(base), yaw=mem.yaw_t, height=mem.lift, q=tuple(q))
+
+
+@pytest.mark.parametrize("short_by, ends_early", [(0.08, True), (0.3, False)])
+def test_an_approach_stopped_short_of_its_stance_goes_on_from_where_it_stands(short_by, ends_early):
+    """A base the object holds 8 cm short of its stance (a large microwave's body) goes on to the pre-grasp within
+    a few steps instead of waiting out approach_steps; 30 cm short it is not taken for blocked."""
+    plan = cab.make_drawer_plan()
+    plan.act(make_obs())
+    assert plan.current == "Approach"
+    obs = waiting_hand_obs(plan.memory, short_by)
+    steps = tuning.GRASP.approach_blocked_window + 3
+    for _ in range(steps):
+        plan.act(obs)
+    assert (plan.current != "Approach") == ends_early
+    assert steps < tuning.GRASP.approach_steps
+
+
+def test_a_swing_waits_for_a_hand_whose_turn_lags_the_leaf():
+    """The swing's lead shrinks to nothing while the gripped hand's turn lags the leaf's (a thick bar turning
+    between the pads pries them open), and is whole while the hand keeps up."""
+    door = tuning.DOOR
+    assert cdoor.turn_lag_factor(0.0, door) == 1.0
+    assert cdoor.turn_lag_factor(door.turn_lag_ok, door) == pytest.approx(1.0)
+    assert 0.0 < cdoor.turn_lag_factor(0.5 * (door.turn_lag_ok + door.turn_lag_stop), door) < 1.0
+    assert cdoor.turn_lag_factor(door.turn_lag_stop + 0.1, door) == 0.0

@@ -72,6 +72,32 @@ def test_a_handle_wider_than_the_open_hand_is_hooked_from_the_first_attempt():
     assert np.all(action[ACTION.fingers("right")] < 0)  # fingers closed, as one slab
 
 
+def lever_points(length: float, height: float, standoff: float, hub_y: float, n=30) -> np.ndarray:
+    """The seen front of a horizontal lever `height` tall, `standoff` proud, running from its hub at `hub_y`
+    toward the free edge (-y) for `length`, and the round rose it stands on."""
+    y, z = np.meshgrid(np.linspace(hub_y - length, hub_y, n), np.linspace(0.7 - height / 2, 0.7 + height / 2, n))
+    arm = np.column_stack([np.full(y.size, FACE_X - standoff), y.ravel(), z.ravel()])
+    a, r = np.meshgrid(np.linspace(0, 2 * np.pi, n), np.linspace(0.0, 0.04, 8))
+    rose = np.column_stack([np.full(a.size, FACE_X - 0.01), hub_y + (r * np.cos(a)).ravel(), 0.7 + (r * np.sin(a)).ravel()])
+    return np.vstack([arm, rose])
+
+
+def test_a_lever_too_big_for_the_hand_is_hooked_at_its_free_end_and_pushed_toward_the_hinge():
+    """A lever whose arm is taller than the open hand (9 cm; the hand opens to 8) is not gripped: the closed fingers
+    go beside its free end, between the lever and the leaf, and press it toward the hinge while pulling along the
+    arc."""
+    lever = door_obs(lever_points(length=0.16, height=0.09, standoff=0.05, hub_y=-0.05))
+    plan = cab.make_door_plan()
+    plan.act(lever)
+    memory = plan.memory
+    assert memory.opening_mode() == "edge hook" and memory.attempts == []
+    assert memory.door.hinge[1] > 0.3 and memory.hook[1] > 0.99  # pressing toward the hinge (+y)
+    free_end = -0.05 - 0.16
+    assert memory.grasp[1] < free_end - 0.02  # beside the lever's free end, not on the lever
+    assert FACE_X - 0.05 < memory.grasp[0] < FACE_X  # behind the lever's front, in front of the leaf
+    assert np.all(plan.act(lever)[ACTION.fingers("right")] < 0)  # fingers closed: a hook, not a grip
+
+
 def test_a_grip_that_closed_on_nothing_on_a_shallow_handle_becomes_an_edge_hook():
     shallow = strip_points(0.03, 0.006, center_y=-0.2)  # pinchable in width, 6 mm proud: too shallow for the pads
     plan = cab.make_door_plan()

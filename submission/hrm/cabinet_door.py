@@ -47,6 +47,7 @@ class SwingDoor(OpeningMotion):
             lead *= tuning.slow_lead_factor
         elif theta >= tuning.slow_until:  # past the limits the slow phase guards: catch up, as far as the arm reaches
             lead = min(lead * tuning.far_lead_factor, tuning.far_max_lead_distance / max(radius0, 0.1))
+        lead *= turn_lag_factor(swung - sign * hand_turn(obs, start["rot"]), tuning)
         if is_edge_hook(memory):  # pulled by friction alone: the pull along the arc must stay inside its cone
             lead *= tuning.edge_hook_lead_factor
         command = min(swung + lead, tuning.goal - start["theta"])
@@ -115,6 +116,16 @@ def hinge_depth_from_path(hinge: np.ndarray, normal: np.ndarray, tip0: np.ndarra
     if abs(denominator) < 1e-6:
         return None
     return float((b @ b - a @ a) / denominator)
+
+
+def hand_turn(obs, rot0: np.ndarray) -> float:
+    """How far the hand's approach axis has turned about the vertical since it was at `rot0` (rad)."""
+    return signed_angle(rot0[:2, 2], obs.hand_pose(SIDE)[:2, 2])
+
+
+def turn_lag_factor(lag: float, tuning: DoorTuning = DOOR) -> float:
+    """The share of the swing's lead kept while the hand's turn lags the leaf's by `lag` rad."""
+    return float(np.clip((tuning.turn_lag_stop - lag) / (tuning.turn_lag_stop - tuning.turn_lag_ok), 0.0, 1.0))
 
 
 def hook_press(memory: CabinetMemory, grasp: GraspTuning = GRASP) -> float:

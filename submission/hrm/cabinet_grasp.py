@@ -102,21 +102,36 @@ class Backoff(GraspStep):
 
 
 class Approach(GraspStep):
-    """Base to the grasp stance, lift to the grasp height, the hand waiting out in front of the handle."""
+    """Base to the grasp stance, lift to the grasp height, the hand waiting out in front of the handle. A base or lift
+    stopped short of its target (by the object, or a lift's end) goes on from where it stands: the arm takes up the rest."""
+
+    def reset(self):
+        super().reset()
+        self.base_track: list[np.ndarray] = []
 
     def act(self, ctx):
         obs, memory, tuning = ctx.obs, ctx.memory, self.tuning
         action = ctx.zeros(finger_command(ctx.memory))
         xy_error, yaw_error, lift_error = hold_base_and_lift(ctx, action)
+        self.base_track.append(np.r_[obs.base_xy, obs.height])
         waiting = np.asarray(tuning.reach) - np.array([tuning.pre_grasp + tuning.approach_extra, 0.0, 0.0])
         world = obs.base_transform()[:3, :3] @ waiting
         drop = float(np.clip(memory.grasp[2] - (memory.lift + tuning.shoulder_z), -tuning.approach_max_drop, 0.0))
         target = np.r_[obs.base_xy + world[:2], obs.height + tuning.shoulder_z + drop]
         arm_error = arm_servo(obs, ctx.layout, action, SIDE, target, rot_z(obs.yaw - memory.yaw_t) @ memory.rot)
         errors = (xy_error, abs(yaw_error), abs(lift_error), arm_error)
-        if all(value < tol for value, tol in zip(errors, tuning.approach_tolerance)) or self.steps > tuning.approach_steps:
+        settled = [value < tol for value, tol in zip(errors, tuning.approach_tolerance)]
+        if all(settled) or (settled[1] and settled[3] and self.blocked(xy_error, lift_error)) or self.steps > tuning.approach_steps:
             return self.finish_after(action)
         return action
+
+
+    def blocked(self, xy_error: float, lift_error: float) -> bool:
+        """Base and lift short of their targets by at most approach_blocked_gap, and both still over the last
+        approach_blocked_window steps."""
+        window, track, tuning = self.tuning.approach_blocked_window, self.base_track, self.tuning
+        return (len(track) > window and max(xy_error, abs(lift_error)) < tuning.approach_blocked_gap
+                and float(np.linalg.norm(track[-1] - track[-1 - window])) < tuning.approach_blocked_move)
 
 
 class PreGrasp(GraspStep):

@@ -29,6 +29,12 @@ class GraspTuning:
     creep_steps: int = 30
     approach_tolerance: tuple[float, float, float, float] = (0.02, 0.02, 0.02, 0.04)  # base xy, yaw, lift, arm
     approach_steps: int = 70
+    # a base and lift that have moved less than approach_blocked_move (m) in approach_blocked_window steps, at most
+    # approach_blocked_gap short of their targets, are held there (a 1.3x microwave's body stops the base 8 cm short,
+    # the lift stops 4 cm below a re-aimed grasp's height): the arm reaches the rest
+    approach_blocked_window: int = 6
+    approach_blocked_move: float = 0.004
+    approach_blocked_gap: float = 0.15
     pregrasp_tolerance: tuple[float, float] = (0.012, 0.08)  # position, orientation
     pregrasp_steps: int = 35
     insert_speed: float = 0.35  # m/s, fingertip
@@ -107,6 +113,10 @@ class DoorTuning:
     min_steps: int = 12
     max_steps: int = 130
     base_gain: float = 4.0
+    # rad: a gripped hand whose turn lags the leaf's by more than turn_lag_ok pulls on with less lead, none at
+    # turn_lag_stop (the base's turn saturates on a wide leaf; a thick bar then turns between the pads and pries them open)
+    turn_lag_ok: float = 0.04
+    turn_lag_stop: float = 0.12
     plausible_angle: tuple[float, float] = (-0.2, 3.2)  # a measured leaf angle outside this is not trusted
     # sweeping a leaf open from behind once the grasp came off it (SweepLeaf)
     # rad: from this opening on, a lost grasp is followed by the sweep instead of a re-grasp. At 0.4 rad the gap
