@@ -8,10 +8,9 @@ import numpy as np
 
 from .cabinet_aim import leaf_angle_seen
 from .cabinet_door_push import EDGE_PUSH, PushFreeEdge, start_edge_push
-from .cabinet_grasp import OpeningMotion, reach_from_rest_stance, retry_grasp, slip_reason, slipped, stopped_moving
+from .cabinet_grasp import OpeningMotion, StagedLeafMotion, reach_from_rest_stance, retry_grasp, slip_reason, slipped, stopped_moving
 from .cabinet_memory import SWEEP, CabinetMemory, attempts_text, is_edge_hook, record_attempt
 from .cabinet_tuning import DOOR, GRASP, SIDE, DoorTuning, GraspTuning
-from .core import SubTask
 from .motion import arm_servo, base_servo, lift_servo, rot_2d, rot_z, signed_angle
 
 # --------------------------------------------------------------------------------------------- door
@@ -138,20 +137,17 @@ def hook_came_off(leaf: float | None, hand_angle: float, tuning: DoorTuning = DO
     return leaf if leaf is not None and hand_angle - leaf > tuning.hook_lag else None
 
 
-class SweepLeaf(SubTask):
+class SweepLeaf(StagedLeafMotion):
     """Only after the grasp came off a leaf already open (DoorTuning.sweep_from): let go, bring the closed hand
     round the free edge to behind the leaf, and push the leaf's back face on along its arc, hand and base together.
 
     Once the leaf is open a little over 20 degrees, the gap behind its free edge takes the closed hand in its grasp
     orientation (fingers toward the cabinet); the push needs no grip."""
 
-    def __init__(self, tuning: DoorTuning = DOOR, grasp: GraspTuning = GRASP):
-        super().__init__()
-        self.tuning, self.grasp = tuning, grasp
+    first_stage = "release"
 
-    def reset(self):
-        super().reset()
-        self.stage, self.stage_steps, self.theta, self.history = "release", 0, None, []
+    def __init__(self, tuning: DoorTuning = DOOR, grasp: GraspTuning = GRASP):
+        super().__init__(tuning, grasp)
 
     def leaf_angle(self, ctx) -> float:
         memory = ctx.memory

@@ -14,10 +14,9 @@ import numpy as np
 
 from . import cabinet_perception as cp
 from .cabinet_aim import leaf_angle_seen
-from .cabinet_grasp import reach_from_rest_stance, stopped_moving
+from .cabinet_grasp import StagedLeafMotion, reach_from_rest_stance, stopped_moving
 from .cabinet_memory import CabinetMemory, attempts_text, record_attempt
 from .cabinet_tuning import DOOR, GRASP, SIDE, DoorTuning, GraspTuning
-from .core import SubTask
 from .motion import lift_servo
 
 EDGE_PUSH = "edge push"
@@ -62,18 +61,15 @@ def start_edge_push(memory: CabinetMemory, theta: float) -> None:
     memory.sweep_mode = EDGE_PUSH
 
 
-class PushFreeEdge(SubTask):
+class PushFreeEdge(StagedLeafMotion):
     """Only after an edge hook cracked the leaf (start_edge_push): pull the edge out with the hooked hand's side,
     then go beside the free edge in front of it, in beside it into the gap, and push the edge on toward the hinge
     until the leaf stops or is open."""
 
-    def __init__(self, tuning: DoorTuning = DOOR, grasp: GraspTuning = GRASP):
-        super().__init__()
-        self.tuning, self.grasp = tuning, grasp
+    first_stage = "pull"
 
-    def reset(self):
-        super().reset()
-        self.stage, self.stage_steps, self.theta, self.history = "pull", 0, None, []
+    def __init__(self, tuning: DoorTuning = DOOR, grasp: GraspTuning = GRASP):
+        super().__init__(tuning, grasp)
 
     def leaf_angle(self, ctx) -> float:
         """The leaf's angle as seen, held while the hand goes round and in (nothing drives the leaf then, and the

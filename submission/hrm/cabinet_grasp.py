@@ -120,16 +120,18 @@ class Approach(GraspStep):
         target = np.r_[obs.base_xy + world[:2], obs.height + tuning.shoulder_z + drop]
         arm_error = arm_servo(obs, ctx.layout, action, SIDE, target, rot_z(obs.yaw - memory.yaw_t) @ memory.rot)
         errors = (xy_error, abs(yaw_error), abs(lift_error), arm_error)
-        settled = [value < tol for value, tol in zip(errors, tuning.approach_tolerance)]
-        if all(settled) or (settled[1] and settled[3] and self.blocked(xy_error, lift_error)) or self.steps > tuning.approach_steps:
+        base_ok, yaw_ok, lift_ok, arm_ok = (value < tol for value, tol in zip(errors, tuning.approach_tolerance))
+        settled = base_ok and yaw_ok and lift_ok and arm_ok
+        held_short = yaw_ok and arm_ok and self.blocked(xy_error, lift_error)
+        if settled or held_short or self.steps > tuning.approach_steps:
             return self.finish_after(action)
         return action
-
 
     def blocked(self, xy_error: float, lift_error: float) -> bool:
         """Base and lift short of their targets by at most approach_blocked_gap, and both still over the last
         approach_blocked_window steps."""
-        window, track, tuning = self.tuning.approach_blocked_window, self.base_track, self.tuning
+        tuning, track = self.tuning, self.base_track
+        window = tuning.approach_blocked_window
         return (len(track) > window and max(xy_error, abs(lift_error)) < tuning.approach_blocked_gap
                 and float(np.linalg.norm(track[-1] - track[-1 - window])) < tuning.approach_blocked_move)
 
@@ -244,6 +246,21 @@ def reach_from_rest_stance(obs: Observation, layout, action: np.ndarray, memory:
     base_xy = target_xy - (rot_z(memory.yaw0) @ np.asarray(tuning.reach))[:2]
     base_servo(obs, layout, action, base_xy, memory.yaw0, gain=base_gain, yaw_gain=base_gain)
     return arm_servo(obs, layout, action, SIDE, np.r_[target_xy, memory.grasp0[2]], rotation)
+
+
+class StagedLeafMotion(SubTask):
+    """A motion on the leaf without a grip, in stages (`stage`, steps spent in it), from `first_stage`; `theta` the
+    leaf angle it last took, `history` the angle of every step (to detect the leaf stopping)."""
+
+    first_stage = ""
+
+    def __init__(self, tuning, grasp: GraspTuning = GRASP):
+        super().__init__()
+        self.tuning, self.grasp = tuning, grasp
+
+    def reset(self):
+        super().reset()
+        self.stage, self.stage_steps, self.theta, self.history = self.first_stage, 0, None, []
 
 
 class OpeningMotion(SubTask):
