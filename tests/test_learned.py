@@ -149,7 +149,7 @@ def test_samples_from_several_files_keep_episodes_apart(tmp_path):
 
 
 def test_shipped_weights_act_as_recorded_for_every_task():
-    """The committed weights/manifest.json: every task has an IL member (and a DT where its recipe chose one), files
+    """The committed weights/manifest.json: every task ships IL or DT members (as its recipe chose), files
     match their sha256, each file is <= 20 MB and all <= 100 MB, and each kind of member a task ships and the
     ensemble take, on the fixed probe observations, the actions recorded when the weights were shipped
     (weights/probe_actions.json), which hold no kind the task does not ship."""
@@ -163,7 +163,7 @@ def test_shipped_weights_act_as_recorded_for_every_task():
     recorded = json.loads((WEIGHTS_DIR / PROBE_FILE).read_text())
     for task in TASKS:
         shipped = {m["kind"] for m in members if m["task"] == task and m.get("enabled", True)}
-        assert "il" in shipped and shipped <= {"il", "dt"}, task
+        assert shipped and shipped <= {"il", "dt"}, task
         probed = {name: kinds for name, kinds in probed_policies().items() if kinds is None or set(kinds) <= shipped}
         assert set(recorded[task]) == set(probed), task
         for name, kinds in probed.items():

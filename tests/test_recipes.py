@@ -8,7 +8,7 @@ import pytest
 
 from spec2021 import TASKS, task_spec
 from submission.learned.checkpoints import WEIGHTS_DIR, read_manifest
-from submission.learned.recipes import RecipeError, demo_arguments, demo_sets, recipe_digest
+from submission.learned.recipes import RecipeError, demo_arguments, demo_sets, recipe_digest, shipped_members
 
 ROOT = Path(__file__).resolve().parents[1]
 RECIPES = ROOT / "weights" / "recipes"
@@ -35,7 +35,7 @@ def test_a_shipped_member_is_its_recipe_entry(entry):
 def test_a_recipe_lists_exactly_the_shipped_members(task):
     assert task in {spec.name for spec in TASKS.values()}
     shipped = {e["file"] for e in read_manifest(WEIGHTS_DIR)["members"] if e["task"] == task}
-    assert {m["file"] for m in recipe_of(task)["members"]} == shipped
+    assert {m["file"] for m in shipped_members(recipe_of(task))} == shipped
 
 
 def test_recipe_demo_sets_default_to_the_task_folder_and_may_not_share_levels():
@@ -164,3 +164,18 @@ def test_a_demo_set_may_keep_only_targets_of_some_handle_styles():
         reordered["demos"][0]["target_styles"] = bad
         with pytest.raises(RecipeError, match="must be a non-empty list of handle style names"):
             demo_sets(reordered)
+
+
+def test_a_member_trained_only_as_a_start_is_not_shipped_and_its_flag_leaves_every_digest_alone():
+    il_only_as_start = changed(("members", 0, "ship"), False)
+    assert [m["file"] for m in shipped_members(il_only_as_start)] == ["a_dt.pt", "b_il.pt"]
+    assert [m["file"] for m in shipped_members(RECIPE)] == ["a_il.pt", "a_dt.pt", "b_il.pt"]
+    for name in ("a_il.pt", "a_dt.pt"):
+        assert recipe_digest(il_only_as_start, name) == recipe_digest(RECIPE, name)
+    with pytest.raises(RecipeError, match="b_il.pt is not shipped and no shipped member starts from it"):
+        shipped_members(changed(("members", 2, "ship"), False))
+    with pytest.raises(RecipeError, match="must be true or false"):
+        shipped_members(changed(("members", 0, "ship"), "no"))
+    nothing = changed(("members",), [dict(RECIPE["members"][0], ship=False)])
+    with pytest.raises(RecipeError, match="not shipped and no shipped member starts from it"):
+        shipped_members(nothing)

@@ -6,19 +6,23 @@
 
 The files are copied and checked against their sha256; the task's entries in weights/manifest.json are replaced
 (the old files of the task are deleted unless --keep-old), and the task's entry in weights/probe_actions.json is
-recorded again, since its shipped actions have changed (the other tasks' entries stay as recorded). The members
-must load and act (a broken file is refused before anything in weights/ changes).
+recorded again, since its shipped actions have changed (the other tasks' entries stay as recorded). What moves is
+what each member's recipe ships: a member its recipe marks "ship": false (trained only as a later member's start)
+stays behind. The members that move must load and act together (a broken file is refused before anything in
+weights/ changes).
 """
 from __future__ import annotations
 
 import json
 import shutil
 import sys
+import tempfile
 from pathlib import Path
 
 from maniskill2021 import cli
 from spec2021 import task_name
 from submission.learned.checkpoints import MANIFEST, WEIGHTS_DIR, WeightsError, members_for, read_manifest, sha256_of
+from submission.learned.recipes import ROOT, member_from_recipe, ships
 
 
 def ship(source: Path, task: str, weights_dir: Path = WEIGHTS_DIR, keep_old: bool = False) -> list[str]:
@@ -26,10 +30,14 @@ def ship(source: Path, task: str, weights_dir: Path = WEIGHTS_DIR, keep_old: boo
     from submission.learned.probe import record_task_probes
 
     task = task_name(task)
-    new = members_for(task, source)
+    new = [entry for entry in members_for(task, source) if recipe_ships(entry)]
     if not new:
-        raise WeightsError(f"{source / MANIFEST} lists no enabled members of {task}")
-    EnsemblePolicy(task, weights_dir=source)  # loads every member: sha256, config and state dict checked
+        raise WeightsError(f"{source / MANIFEST} lists no enabled members of {task} that their recipe ships")
+    with tempfile.TemporaryDirectory() as staging:  # exactly what moves, loaded together: sha256, config, state dict
+        for entry in new:
+            shutil.copy2(source / entry["file"], Path(staging) / entry["file"])
+        (Path(staging) / MANIFEST).write_text(json.dumps({"members": new}))
+        EnsemblePolicy(task, weights_dir=Path(staging))
     manifest = read_manifest(weights_dir)
     old = [m for m in manifest["members"] if m.get("task") == task]
     names = {m["file"] for m in new}
@@ -46,6 +54,18 @@ def ship(source: Path, task: str, weights_dir: Path = WEIGHTS_DIR, keep_old: boo
                 (weights_dir / entry["file"]).unlink(missing_ok=True)
     record_task_probes(task, weights_dir)
     return sorted(names)
+
+
+def recipe_ships(entry: dict) -> bool:
+    """Whether the member's recipe (the manifest entry's, in this checkout) ships it."""
+    recorded = entry.get("recipe")
+    if not recorded:
+        raise WeightsError(f"{entry['file']} names no recipe: only a recipe's member can be shipped")
+    try:
+        recipe = json.loads((ROOT / recorded["path"]).read_text())
+        return ships(member_from_recipe(recipe, recorded["member"]))
+    except (OSError, ValueError) as err:  # a missing file, bad JSON, a RecipeError
+        raise WeightsError(f"{entry['file']}: its recipe {recorded['path']} cannot be read: {err}") from None
 
 
 def main(argv=None) -> int:

@@ -3,8 +3,8 @@ r"""Train one member of a task's recipe (weights/recipes/<env>.json): the frame-
 member that starts from it. Writes the checkpoint and its manifest entry (with the member's settings, typed, so
 it can be retrained from the entry alone), loss curves and a resumable training state under --run-dir.
 
-    python tools/train_policy.py --recipe weights/recipes/ENV_ID.json --member door_axsq_il_s0.pt \
-        --run-dir runs/door_joint_il_s0 --resume
+    python tools/train_policy.py --recipe weights/recipes/ENV_ID.json --member door_v3_il_s0.pt \
+        --run-dir runs/door_v3_il_s0 --resume
 (--data defaults to the samples of the recipe's demo sets.)
 Ablations override settings and write elsewhere:
     python tools/train_policy.py ... --set chunk=1 --set arm_space=joint --name door_joint.pt --out-dir runs/ablation

@@ -117,12 +117,17 @@ def demo_arguments(demo_set: dict, env_id: str) -> str:
     return " ".join(args)
 
 
+MEMBER_SHIP = "ship"
+"""Optional on a recipe member: false for a member trained only as the start ("init") of a later one, which the
+task does not ship (an IL whose DT alone was chosen). Where a member goes is not what makes it: kept out of digests."""
+
+
 def recipe_digest(recipe: dict, name: str) -> str:
     """sha256 of what makes one member: the task, the demo sets, and the member's entry with those of the members
-    it starts from. Other members' entries do not change it."""
+    it starts from. Other members' entries do not change it, nor whether a member is shipped."""
     chain, member = [], member_from_recipe(recipe, name)
     while member is not None:
-        chain.append(member)
+        chain.append({k: v for k, v in member.items() if k != MEMBER_SHIP})
         member = member_from_recipe(recipe, member["init"]) if member.get("init") else None
     payload = {"env_id": recipe["env_id"], "demos": demo_sets(recipe), "members": chain}
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
@@ -143,3 +148,25 @@ def member_from_recipe(recipe: dict, name: str) -> dict:
         if member["file"] == name:
             return member
     raise RecipeError(f"recipe {recipe['env_id']} has no member {name!r}; it has {[m['file'] for m in recipe['members']]}")
+
+
+def shipped_members(recipe: dict) -> list[dict]:
+    """The members the task ships: all of the recipe's but those marked "ship": false, each of which must be the start
+    of a shipped member (else training it serves nothing)."""
+    members = recipe["members"]
+    shipped = [m for m in members if ships(m)]
+    starts = {m.get("init") for m in shipped}
+    for member in members:
+        if member.get(MEMBER_SHIP, True) not in (True, False):
+            raise RecipeError(f"recipe {recipe['env_id']}: {member['file']}'s {MEMBER_SHIP!r} must be true or false, "
+                             f"got {member[MEMBER_SHIP]!r}")
+        if not ships(member) and member["file"] not in starts:
+            raise RecipeError(f"recipe {recipe['env_id']}: {member['file']} is not shipped and no shipped member starts "
+                             f"from it")
+    if not shipped:
+        raise RecipeError(f"recipe {recipe['env_id']} ships no member")
+    return shipped
+
+
+def ships(member: dict) -> bool:
+    return member.get(MEMBER_SHIP, True) is not False
