@@ -38,7 +38,11 @@ class ColourMarker:
         rgb = np.asarray(rgb)
         # bounds in the colours' own precision: rendered colours are k/255, and 153/255 is exactly 0.6 in float32
         dtype = rgb.dtype if rgb.dtype.kind == "f" else np.float64
-        return np.all((rgb > np.asarray(self.lower, dtype)) & (rgb < np.asarray(self.upper, dtype)), axis=1)
+        inside = np.ones(len(rgb), bool)
+        for channel, (low, high) in enumerate(zip(np.asarray(self.lower, dtype), np.asarray(self.upper, dtype))):
+            colour = rgb[:, channel]  # a channel at a time: no (N, 3) temporaries to reduce
+            inside &= (colour > low) & (colour < high)
+        return inside
 
 
 @dataclass(frozen=True)

@@ -23,9 +23,22 @@ def mask_names(env_name: str) -> tuple[str, ...]:
     return spec.masks + tuple(marker.name for marker in spec.colour_markers)
 
 
-def with_color_masks(task: str, rgb: np.ndarray, seg: np.ndarray) -> np.ndarray:
-    extra = [marker.mask(rgb) & ~seg.any(axis=1) for marker in task_spec(task).colour_markers]
-    return np.concatenate([seg] + [e[:, None] for e in extra], axis=1) if extra else seg
+def with_color_masks(task: str, rgb: np.ndarray | None, seg: np.ndarray) -> np.ndarray:
+    """seg with the task's colour markers (outside every 2021 mask) as extra channels; rgb may be None for a task
+    without markers."""
+    markers = task_spec(task).colour_markers
+    if not markers:
+        return seg
+    outside = ~in_any_mask(seg)
+    return np.concatenate([seg] + [(marker.mask(rgb) & outside)[:, None] for marker in markers], axis=1)
+
+
+def in_any_mask(seg: np.ndarray) -> np.ndarray:
+    """(N,) bool of an (N, k) mask array: a column at a time, several times faster than a reduce over its short axis."""
+    inside = np.zeros(len(seg), bool)
+    for column in seg.T:
+        inside |= column
+    return inside
 
 
 def mask_quotas(counts: np.ndarray, budget: int = MASK_POINTS, minimum: int = MIN_PER_MASK) -> np.ndarray:
@@ -44,11 +57,14 @@ def sample_points(xyz: np.ndarray, rgb: np.ndarray, seg: np.ndarray, task: str, 
                   n_points: int = N_POINTS) -> dict[str, np.ndarray]:
     """Fixed-size sample of one observation's cloud. `seg` are the task's 2021 masks (N, k)."""
     task = task_name(task)
-    keep = xyz[:, 2] > GROUND_Z
-    xyz, rgb, seg = xyz[keep], rgb[keep], with_color_masks(task, rgb[keep], np.asarray(seg, bool)[keep])
-    quotas = mask_quotas(seg.sum(axis=0))
+    # Points are chosen by index into the cloud above the floor and copied once, at the end: a demo step's cloud
+    # holds up to 192k points, and copying all of them above the floor cost a chair step ~10 ms.
+    kept = np.flatnonzero(xyz[:, 2] > GROUND_Z)
+    markers_rgb = np.take(rgb, kept, axis=0) if task_spec(task).colour_markers else None
+    seg = with_color_masks(task, markers_rgb, np.take(np.asarray(seg, bool), kept, axis=0))
+    quotas = mask_quotas([np.count_nonzero(column) for column in seg.T])  # per column: a reduce over axis 0 is slower
     chosen = [rng.permutation(np.flatnonzero(seg[:, i]))[:q] for i, q in enumerate(quotas)]
-    background = np.flatnonzero(~seg.any(axis=1))
+    background = np.flatnonzero(~in_any_mask(seg))
     n_bg = max(n_points - sum(len(c) for c in chosen), 0)
     chosen.append(rng.permutation(background)[:n_bg])
     idx = np.concatenate(chosen)[:n_points].astype(np.int64)
@@ -56,7 +72,8 @@ def sample_points(xyz: np.ndarray, rgb: np.ndarray, seg: np.ndarray, task: str, 
     out_rgb = np.zeros((n_points, 3), np.float32)
     out_seg = np.zeros((n_points, seg.shape[1]), bool)
     valid = np.zeros(n_points, bool)
-    out_xyz[: len(idx)], out_rgb[: len(idx)], out_seg[: len(idx)], valid[: len(idx)] = xyz[idx], rgb[idx], seg[idx], True
+    n = len(idx)
+    out_xyz[:n], out_rgb[:n], out_seg[:n], valid[:n] = xyz[kept[idx]], rgb[kept[idx]], seg[idx], True
     return {"xyz": out_xyz, "rgb": out_rgb, "seg": out_seg, "valid": valid}
 
 
