@@ -59,6 +59,7 @@ def test_every_shipped_recipe_names_its_demo_sets_and_members():
         recipe = json.loads(path.read_text())
         assert path.stem == recipe["env_id"]
         assert demo_sets(recipe)
+        assert shipped_members(recipe)  # each member not shipped is a shipped member's start
         members = recipe["members"]
         assert members and {m["kind"] for m in members} <= {"il", "dt"}
         kinds_before = {}
