@@ -76,3 +76,15 @@ def test_a_member_without_a_recipe_is_refused(folders):
     (trained / "manifest.json").write_text(json.dumps(manifest))
     with pytest.raises(WeightsError, match="names no recipe"):
         ship(trained, "PushChair-v0", shipped)
+
+
+def test_a_member_its_recipe_ships_but_the_training_folder_lacks_is_refused(folders):
+    shipped, trained = folders
+    before = (shipped / "manifest.json").read_text()
+    manifest = read_manifest(trained)
+    dt = next(m for m in manifest["members"] if m["kind"] == "dt")
+    manifest["members"] = [m for m in manifest["members"] if m is not dt]
+    (trained / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(WeightsError, match=f"ships .*{dt['recipe']['member']}.* does not list"):
+        ship(trained, "PushChair-v0", shipped)
+    assert (shipped / "manifest.json").read_text() == before

@@ -22,7 +22,7 @@ from pathlib import Path
 from maniskill2021 import cli
 from spec2021 import task_name
 from submission.learned.checkpoints import MANIFEST, WEIGHTS_DIR, WeightsError, members_for, read_manifest, sha256_of
-from submission.learned.recipes import ROOT, member_from_recipe, ships
+from submission.learned.recipes import ROOT, RecipeError, member_from_recipe, shipped_members, ships
 
 
 def ship(source: Path, task: str, weights_dir: Path = WEIGHTS_DIR, keep_old: bool = False) -> list[str]:
@@ -30,9 +30,13 @@ def ship(source: Path, task: str, weights_dir: Path = WEIGHTS_DIR, keep_old: boo
     from submission.learned.probe import record_task_probes
 
     task = task_name(task)
-    new = [entry for entry in members_for(task, source) if recipe_ships(entry)]
+    trained = members_for(task, source)
+    new = [entry for entry in trained if recipe_ships(entry)]
     if not new:
         raise WeightsError(f"{source / MANIFEST} lists no enabled members of {task} that their recipe ships")
+    missing = shipped_by_recipes(trained) - {entry["recipe"]["member"] for entry in trained}
+    if missing:
+        raise WeightsError(f"the recipe ships {sorted(missing)}, which {source / MANIFEST} does not list: train them first")
     with tempfile.TemporaryDirectory() as staging:  # exactly what moves, loaded together: sha256, config, state dict
         for entry in new:
             shutil.copy2(source / entry["file"], Path(staging) / entry["file"])
@@ -56,16 +60,31 @@ def ship(source: Path, task: str, weights_dir: Path = WEIGHTS_DIR, keep_old: boo
     return sorted(names)
 
 
-def recipe_ships(entry: dict) -> bool:
-    """Whether the member's recipe (the manifest entry's, in this checkout) ships it."""
+def recipe_of(entry: dict) -> dict:
+    """The recipe a member's manifest entry names (its path as this checkout has it)."""
     recorded = entry.get("recipe")
     if not recorded:
         raise WeightsError(f"{entry['file']} names no recipe: only a recipe's member can be shipped")
     try:
-        recipe = json.loads((ROOT / recorded["path"]).read_text())
-        return ships(member_from_recipe(recipe, recorded["member"]))
-    except (OSError, ValueError) as err:  # a missing file, bad JSON, a RecipeError
+        return json.loads((ROOT / recorded["path"]).read_text())
+    except (OSError, ValueError) as err:
         raise WeightsError(f"{entry['file']}: its recipe {recorded['path']} cannot be read: {err}") from None
+
+
+def recipe_ships(entry: dict) -> bool:
+    """Whether the member's recipe ships it."""
+    try:
+        return ships(member_from_recipe(recipe_of(entry), entry["recipe"]["member"]))
+    except RecipeError as err:
+        raise WeightsError(f"{entry['file']}: {err}") from None
+
+
+def shipped_by_recipes(entries: list[dict]) -> set[str]:
+    """The member names the entries' recipes ship."""
+    try:
+        return {m["file"] for entry in entries for m in shipped_members(recipe_of(entry))}
+    except RecipeError as err:
+        raise WeightsError(str(err)) from None
 
 
 def main(argv=None) -> int:
