@@ -75,7 +75,7 @@ def test_rollout_samples_equal_replay_samples_and_replay_resumes(tmp_path):
 
 
 def test_dagger_round_keeps_learner_episodes_with_expert_labels(tmp_path):
-    """The shipped IL member drives (beta 0.5), the HRM labels; the episode is kept whatever its outcome."""
+    """The shipped members drive (beta 0.5), the HRM labels; the episode is kept whatever its outcome."""
     generate_demos.generate(args(tmp_path, convert=False, learner=ROOT / "weights", beta=0.5, level_base=7000))
     index = json.loads((tmp_path / "trajectories.json").read_text())
     assert index["tried_levels"] == [7000] and len(index["episodes"]) == 1

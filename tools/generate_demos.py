@@ -20,9 +20,10 @@ refused. --object-draws FIRST-LAST draws the objects from more of the train spli
 
 With --ray on a multi-node cluster, stage 2 workers read OUT/trajectories.h5: OUT must be on storage every node sees.
 
-DAgger (Ross et al. 2011) rounds: with --learner WEIGHTS_DIR the learned IL policy drives (each step the HRM's action
-is executed instead with probability --beta) while the HRM, run alongside on the same observations, labels every
-step; all episodes are kept, up to the step where the HRM itself gives up. Use fresh levels per round:
+DAgger (Ross et al. 2011) rounds: with --learner WEIGHTS_DIR the folder's learned policy (the ensemble of the task's
+members, fed every step) drives (each step the HRM's action is executed instead with probability --beta) while the
+HRM, run alongside on the same observations, labels every step; all episodes are kept, up to the step where the HRM
+itself gives up. Use fresh levels per round:
        python tools/generate_demos.py --env ENV_ID --learner weights --beta 0.3 --level-base 7000 \
            --episodes 20 --out demos/ENV_ID-dagger1
 Note: learner rollouts interact with the environment, so DAgger-trained weights are outside the 2021 "no
@@ -93,8 +94,11 @@ def rollout(job: tuple) -> dict:
             break
         if sampler is not None:
             sampler.add(obs, label)
-        if learner is not None and mix_rng.rand() >= beta:
-            a = np.asarray(learner.act(obs), dtype=np.float32)
+        # the learner sees every step, also those the HRM drives: its history (a DT's) and its temporal ensemble
+        # assume consecutive steps
+        learned = None if learner is None else np.asarray(learner.act(obs), dtype=np.float32)
+        if learned is not None and mix_rng.rand() >= beta:
+            a = learned
         elif noise > 0:
             a = np.clip(label + noisy * noise_rng.normal(0, noise, label.shape), -1, 1).astype(np.float32)
         else:
@@ -143,12 +147,13 @@ def index_world(index: dict) -> tuple:
 
 
 def load_learner(env_id: str, learner_dir):
-    """The IL members of a weights folder as the DAgger learner (None: the expert drives)."""
+    """A weights folder's learned policy, the ensemble of the task's members, as the DAgger learner (None: the expert
+    drives): what that folder would ship."""
     if learner_dir is None:
         return None
     from submission.learned.ensemble import EnsemblePolicy
 
-    return EnsemblePolicy(env_id, weights_dir=Path(learner_dir), kinds=["il"])
+    return EnsemblePolicy(env_id, weights_dir=Path(learner_dir))
 
 
 def map_jobs(fn, jobs: list, args):
@@ -369,7 +374,7 @@ def main(argv=None) -> int:
     p.add_argument("--level-base", type=int, default=DEMO_LEVEL_BASE,
                    help="first level; give each DAgger round its own (the evaluator uses 1000+ and 2000+)")
     p.add_argument("--learner", type=Path, default=None, metavar="WEIGHTS_DIR",
-                   help="DAgger: the IL members in this folder drive, the HRM labels")
+                   help="DAgger: the ensemble of the task's members in this folder drives, the HRM labels")
     p.add_argument("--beta", type=float, default=0.0,
                    help="DAgger: probability per step that the HRM's action is executed instead of the learner's")
     p.add_argument("--object-draws", default=None, metavar="FIRST-LAST",
