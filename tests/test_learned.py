@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from spec2021 import agent_layout
+from spec2021 import agent_layout, task_spec
 from submission.learned import sampler
 from submission.learned.checkpoints import WeightsError, members_for, save_member
 from submission.learned.chunked import ChunkConfig, ChunkILNet
@@ -58,6 +58,36 @@ def test_color_masks_for_the_mobile_tasks():
     xyz[:100, 2] = 0.05
     s = sampler.sample_points(xyz, rgb, seg, "PushChair-v0", np.random.RandomState(0))
     assert sampler.mask_names("PushChair-v0") == ("robot", "red_target") and s["seg"][:, 1].sum() == sampler.mask_quotas([1500, 100])[1]
+
+
+def reference_sample(xyz, rgb, seg, task, rng):
+    """The sampler's rule written plainly: drop the floor, add the colour markers, per-mask quotas then the points
+    in no mask, each drawn by one permutation of its candidates in that order."""
+    keep = xyz[:, 2] > sampler.GROUND_Z
+    xyz, rgb, seg = xyz[keep], rgb[keep], np.asarray(seg, bool)[keep]
+    markers = [m.mask(rgb) & ~seg.any(1) for m in task_spec(task).colour_markers]
+    seg = np.concatenate([seg] + [m[:, None] for m in markers], 1)
+    chosen = [rng.permutation(np.flatnonzero(seg[:, i]))[:q] for i, q in enumerate(sampler.mask_quotas(seg.sum(0)))]
+    chosen.append(rng.permutation(np.flatnonzero(~seg.any(1)))[:max(1200 - sum(map(len, chosen)), 0)])
+    idx = np.concatenate(chosen)[:1200].astype(np.int64)
+    return xyz[idx], rgb[idx], seg[idx]
+
+
+@pytest.mark.parametrize("task, k, size", [("OpenCabinetDoor", 3, 6000), ("OpenCabinetDoor", 3, 900), ("PushChair", 1, 6000),
+                                           ("MoveBucket", 2, 6000)])
+def test_the_sampler_draws_the_points_its_rule_says_from_the_same_random_stream(task, k, size):
+    """Demo rows and inference depend on the exact points: a faster sampler must draw the same ones."""
+    xyz, rgb, seg = cloud(n=size, k=k)
+    rgb[::7] = (1.0, 0.0, 0.0)  # the chair's red target colour; the bucket's cyan ball below
+    rgb[3::11] = (0.0, 1.0, 1.0)
+    for seed in range(3):
+        got = sampler.sample_points(xyz, rgb, seg, task, np.random.RandomState(seed))
+        want_xyz, want_rgb, want_seg = reference_sample(xyz, rgb, seg, task, np.random.RandomState(seed))
+        n = len(want_xyz)
+        assert got["valid"].sum() == n and not got["valid"][n:].any()
+        np.testing.assert_array_equal(got["xyz"][:n], want_xyz)
+        np.testing.assert_array_equal(got["rgb"][:n], want_rgb)
+        np.testing.assert_array_equal(got["seg"][:n], want_seg)
 
 
 DOOR = "OpenCabinetDoor-v0"
