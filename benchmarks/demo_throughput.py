@@ -27,7 +27,6 @@ from collections import defaultdict
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tools"))
 
 PARTS = ("env reset", "env step", "HRM decision", "point sample", "the rest")
 
@@ -51,9 +50,8 @@ class Clock:
 
 def demo_parts(env_id: str, levels: list[int], objects: str) -> dict:
     """Seconds per episode and ms per step of each part, over the levels' demo rollouts."""
-    import generate_demos
-
     from submission.learned import sample_file
+    from tools import generate_demos
 
     def job(level):
         return (env_id, level, "hrm", 0.0, None, 0.0, True, (None, "2021", objects), None)

@@ -22,7 +22,7 @@ from pathlib import Path
 from maniskill2021 import cli
 from spec2021 import task_name
 from submission.learned.checkpoints import MANIFEST, WEIGHTS_DIR, WeightsError, members_for, read_manifest, sha256_of
-from submission.learned.recipes import ROOT, RecipeError, member_from_recipe, shipped_members, ships
+from submission.learned.recipes import ROOT, RecipeError, member_from_recipe, shipped_members
 
 
 def ship(source: Path, task: str, weights_dir: Path = WEIGHTS_DIR, keep_old: bool = False) -> list[str]:
@@ -31,10 +31,11 @@ def ship(source: Path, task: str, weights_dir: Path = WEIGHTS_DIR, keep_old: boo
 
     task = task_name(task)
     trained = members_for(task, source)
-    new = [entry for entry in trained if recipe_ships(entry)]
+    shipped = shipped_by_recipes(trained)
+    new = [entry for entry in trained if entry["recipe"]["member"] in shipped]
     if not new:
         raise WeightsError(f"{source / MANIFEST} lists no enabled members of {task} that their recipe ships")
-    missing = shipped_by_recipes(trained) - {entry["recipe"]["member"] for entry in trained}
+    missing = shipped - {entry["recipe"]["member"] for entry in trained}
     if missing:
         raise WeightsError(f"the recipe ships {sorted(missing)}, which {source / MANIFEST} does not list: train them first")
     with tempfile.TemporaryDirectory() as staging:  # exactly what moves, loaded together: sha256, config, state dict
@@ -71,18 +72,13 @@ def recipe_of(entry: dict) -> dict:
         raise WeightsError(f"{entry['file']}: its recipe {recorded['path']} cannot be read: {err}") from None
 
 
-def recipe_ships(entry: dict) -> bool:
-    """Whether the member's recipe ships it."""
-    try:
-        return ships(member_from_recipe(recipe_of(entry), entry["recipe"]["member"]))
-    except RecipeError as err:
-        raise WeightsError(f"{entry['file']}: {err}") from None
-
-
 def shipped_by_recipes(entries: list[dict]) -> set[str]:
-    """The member names the entries' recipes ship."""
+    """The member names the entries' recipes ship; each entry's member must be one of its recipe's."""
+    recipes = [(entry, recipe_of(entry)) for entry in entries]
     try:
-        return {m["file"] for entry in entries for m in shipped_members(recipe_of(entry))}
+        for entry, recipe in recipes:
+            member_from_recipe(recipe, entry["recipe"]["member"])
+        return {m["file"] for _, recipe in recipes for m in shipped_members(recipe)}
     except RecipeError as err:
         raise WeightsError(str(err)) from None
 

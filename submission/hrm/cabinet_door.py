@@ -146,9 +146,6 @@ class SweepLeaf(StagedLeafMotion):
 
     first_stage = "release"
 
-    def __init__(self, tuning: DoorTuning = DOOR, grasp: GraspTuning = GRASP):
-        super().__init__(tuning, grasp)
-
     def leaf_angle(self, ctx) -> float:
         memory = ctx.memory
         theta = leaf_angle_seen(ctx.obs, memory, self.tuning)

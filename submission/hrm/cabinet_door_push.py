@@ -16,7 +16,7 @@ from . import cabinet_perception as cp
 from .cabinet_aim import leaf_angle_seen
 from .cabinet_grasp import StagedLeafMotion, reach_from_rest_stance, stopped_moving
 from .cabinet_memory import CabinetMemory, attempts_text, record_attempt
-from .cabinet_tuning import DOOR, GRASP, SIDE, DoorTuning, GraspTuning
+from .cabinet_tuning import DOOR, SIDE, DoorTuning
 from .motion import lift_servo
 
 EDGE_PUSH = "edge push"
@@ -67,9 +67,6 @@ class PushFreeEdge(StagedLeafMotion):
     until the leaf stops or is open."""
 
     first_stage = "pull"
-
-    def __init__(self, tuning: DoorTuning = DOOR, grasp: GraspTuning = GRASP):
-        super().__init__(tuning, grasp)
 
     def leaf_angle(self, ctx) -> float:
         """The leaf's angle as seen, held while the hand goes round and in (nothing drives the leaf then, and the

@@ -9,7 +9,7 @@ import numpy as np
 from ..observation import Observation
 from .cabinet_aim import aim_at_next_grasp, finger_command, hook_travel, perceive, reaim_at_handle
 from .cabinet_memory import CabinetMemory, attempts_text, is_edge_hook, record_attempt
-from .cabinet_tuning import GRASP, SIDE, GraspTuning
+from .cabinet_tuning import DOOR, GRASP, SIDE, DoorTuning, GraspTuning
 from .core import Context, SubTask
 from .motion import arm_servo, base_servo, hand_rotation_error, lift_servo, rot_z
 
@@ -254,7 +254,7 @@ class StagedLeafMotion(SubTask):
 
     first_stage = ""
 
-    def __init__(self, tuning, grasp: GraspTuning = GRASP):
+    def __init__(self, tuning: DoorTuning = DOOR, grasp: GraspTuning = GRASP):
         super().__init__()
         self.tuning, self.grasp = tuning, grasp
 
@@ -267,7 +267,7 @@ class OpeningMotion(SubTask):
     """The motion that opens the part once it is grasped: `start` holds what it froze at its first step,
     `history` the measured opening of every step (to detect the part stopping at its limit)."""
 
-    def __init__(self, tuning, grasp: GraspTuning = GRASP):
+    def __init__(self, tuning: DoorTuning = DOOR, grasp: GraspTuning = GRASP):
         super().__init__()
         self.tuning, self.grasp = tuning, grasp
 
