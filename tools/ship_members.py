@@ -75,9 +75,12 @@ def recipe_of(entry: dict) -> dict:
 def shipped_by_recipes(entries: list[dict]) -> set[str]:
     """The member names the entries' recipes ship; each entry's member must be one of its recipe's."""
     recipes = [(entry, recipe_of(entry)) for entry in entries]
-    try:
-        for entry, recipe in recipes:
+    for entry, recipe in recipes:
+        try:
             member_from_recipe(recipe, entry["recipe"]["member"])
+        except RecipeError as err:
+            raise WeightsError(f"{entry['file']}: {err}") from None
+    try:
         return {m["file"] for _, recipe in recipes for m in shipped_members(recipe)}
     except RecipeError as err:
         raise WeightsError(str(err)) from None

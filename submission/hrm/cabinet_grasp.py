@@ -9,7 +9,7 @@ import numpy as np
 from ..observation import Observation
 from .cabinet_aim import aim_at_next_grasp, finger_command, hook_travel, perceive, reaim_at_handle
 from .cabinet_memory import CabinetMemory, attempts_text, is_edge_hook, record_attempt
-from .cabinet_tuning import DOOR, GRASP, SIDE, DoorTuning, GraspTuning
+from .cabinet_tuning import DOOR, GRASP, SIDE, DoorTuning, DrawerTuning, GraspTuning
 from .core import Context, SubTask
 from .motion import arm_servo, base_servo, hand_rotation_error, lift_servo, rot_z
 
@@ -265,9 +265,10 @@ class StagedLeafMotion(SubTask):
 
 class OpeningMotion(SubTask):
     """The motion that opens the part once it is grasped: `start` holds what it froze at its first step,
-    `history` the measured opening of every step (to detect the part stopping at its limit)."""
+    `history` the measured opening of every step (to detect the part stopping at its limit). Door and drawer
+    subclasses supply their kind's tuning: no default here."""
 
-    def __init__(self, tuning: DoorTuning = DOOR, grasp: GraspTuning = GRASP):
+    def __init__(self, tuning: DoorTuning | DrawerTuning, grasp: GraspTuning = GRASP):
         super().__init__()
         self.tuning, self.grasp = tuning, grasp
 
