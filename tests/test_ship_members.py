@@ -88,3 +88,14 @@ def test_a_member_its_recipe_ships_but_the_training_folder_lacks_is_refused(fold
     with pytest.raises(WeightsError, match=f"ships .*{dt['recipe']['member']}.* does not list"):
         ship(trained, "PushChair-v0", shipped)
     assert (shipped / "manifest.json").read_text() == before
+
+
+def test_a_member_its_recipe_does_not_name_is_refused_with_its_file(folders):
+    shipped, trained = folders
+    before = (shipped / "manifest.json").read_text()
+    manifest = read_manifest(trained)
+    manifest["members"][0]["recipe"]["member"] = "renamed_since_s0.pt"  # the recipe changed after training
+    (trained / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(WeightsError, match=f"^{manifest['members'][0]['file']}: .*renamed_since_s0.pt"):
+        ship(trained, "PushChair-v0", shipped)
+    assert (shipped / "manifest.json").read_text() == before
